@@ -1,0 +1,123 @@
+"""The ``fastobstacle`` command.
+
+Subcommands:
+  demo      Algorithm 1 on the shipped depth sequence (the README's first command).
+  detect    Algorithm 1 on depth maps you bring: .npy, 16-bit PNG, .npz sequences or folders of them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from collections.abc import Iterable
+from pathlib import Path
+
+import cv2
+import numpy as np
+from tqdm import tqdm
+
+from . import __version__
+from .depth_io import iter_depth
+from .obstacle import ObstacleConfig, ObstacleDetector
+
+log = logging.getLogger("fastobstacle.cli")
+
+PRESETS = ("reference", "metric")
+
+
+def _config(preset: str, shape: tuple[int, int], depth_range: tuple[float, float] | None) -> ObstacleConfig:
+    if preset == "metric":
+        near, far = depth_range or (0.2, 10.0)
+        return ObstacleConfig.metric(near, far, input_shape=shape)
+    return ObstacleConfig.reference(input_shape=shape)
+
+
+def run_detection(frames: Iterable[tuple[str, np.ndarray]], out: Path, *, preset: str = "reference",
+                  depth_range: tuple[float, float] | None = None, total: int | None = None,
+                  write_images: bool = True) -> list[dict]:
+    """Runs Algorithm 1 over ``(name, depth)`` frames, writing ``<name>.png`` pictures and
+    ``summary.jsonl`` (one JSON object per frame) into ``out``. Returns the per-frame records."""
+    out.mkdir(parents=True, exist_ok=True)
+    detectors: dict[tuple[int, int], ObstacleDetector] = {}
+    records = []
+    with open(out / "summary.jsonl", "w", encoding="utf-8") as summary:
+        for name, depth in tqdm(frames, total=total, desc="Algorithm 1", unit="frame"):
+            det = detectors.get(depth.shape)
+            if det is None:
+                det = detectors[depth.shape] = ObstacleDetector(_config(preset, depth.shape, depth_range))
+            result = det.detect(depth)
+            rec = {"frame": name, **result.to_dict()}
+            records.append(rec)
+            summary.write(json.dumps(rec) + "\n")
+            if write_images:
+                cv2.imwrite(str(out / f"{name}.png"), result.plot(depth))
+    return records
+
+
+def _print_table(records: list[dict], out: Path) -> None:
+    print(f"{'frame':<24} {'decision':<9} {'roi':>5} {'clusters':>8} {'ms':>7}")
+    for r in records:
+        print(f"{r['frame']:<24} {'OBSTACLE' if r['obstacle'] else 'clear':<9} {r['roi_fraction']:>5.2f} "
+              f"{r['n_clusters']:>8} {r['timings_ms']['total']:>7.3f}")
+    n = sum(r["obstacle"] for r in records)
+    med = float(np.median([r["timings_ms"]["total"] for r in records])) if records else float("nan")
+    print(f"{len(records)} frames, {n} with an obstacle; median {med:.3f} ms per frame. Pictures and "
+          f"summary.jsonl in {out}")
+
+
+def _cmd_detect(args: argparse.Namespace) -> int:
+    frames = list(iter_depth(args.paths, png_scale=args.png_scale))
+    records = run_detection(frames, args.out, preset=args.preset, depth_range=args.depth_range,
+                            total=len(frames), write_images=not args.no_images)
+    _print_table(records, args.out)
+    return 0
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from .samples import demo_sequence
+
+    seq = demo_sequence()
+    frames = [(f"frame_{i:04d}", d) for i, d in enumerate(seq)]
+    records = run_detection(frames, args.out, preset=args.preset, total=len(frames))
+    _print_table(records, args.out)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="fastobstacle", description="Real-time obstacle detection for small drones.")
+    ap.add_argument("--version", action="version", version=f"fastobstacle {__version__}")
+    ap.add_argument("-v", "--verbose", action="store_true", help="log progress details")
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    demo = sub.add_parser("demo", help="run Algorithm 1 on the shipped depth sequence")
+    demo.add_argument("--out", type=Path, default=Path("fastobstacle-demo"), help="output folder (default: %(default)s)")
+    demo.add_argument("--preset", choices=PRESETS, default="reference", help="parameter preset (default: %(default)s)")
+    demo.set_defaults(func=_cmd_demo)
+
+    det = sub.add_parser("detect", help="run Algorithm 1 on depth maps (.npy, 16-bit PNG, .npz, folders)")
+    det.add_argument("paths", nargs="+", help="depth files or folders")
+    det.add_argument("--out", type=Path, default=Path("fastobstacle-out"), help="output folder (default: %(default)s)")
+    det.add_argument("--preset", choices=PRESETS, default="reference", help="parameter preset (default: %(default)s)")
+    det.add_argument("--depth-range", type=float, nargs=2, metavar=("NEAR", "FAR"), default=None,
+                     help="fixed depth range for --preset metric, in the maps' units (default: 0.2 10)")
+    det.add_argument("--png-scale", type=float, default=1000.0,
+                     help="16-bit PNG units per metre (default: %(default)s, i.e. millimetres)")
+    det.add_argument("--no-images", action="store_true", help="write only summary.jsonl")
+    det.set_defaults(func=_cmd_detect)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, TypeError, OSError) as exc:
+        print(f"fastobstacle: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,124 @@
+"""The depth sequence the package ships, and the code that made it.
+
+Until a depth network ships, the main job (``fastobstacle demo``) runs Algorithm 1 on depth maps that this
+module renders analytically: a pinhole camera with the Tello's 82.6° horizontal field of view flies down a
+7.2 m long room past boxes of the sizes the paper's field test used (SPEC §8). Depth is z-depth in metres
+at the depth network's output size, 240 × 320. Regenerate the shipped file with::
+
+    python -m fastobstacle.samples python/fastobstacle/data/demo_depth.npz
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from .depth_io import load_sequence
+
+TELLO_HFOV_DEG = 82.6
+DEMO_FILE = "demo_depth.npz"
+
+
+@dataclass(frozen=True)
+class Box:
+    """An axis-aligned box: centre (x right, y down, z forward; metres) and size (width, height, depth)."""
+
+    center: tuple[float, float, float]
+    size: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Room:
+    """The inside of a room: x in [-width/2, width/2], y from ``-(height - floor)`` to ``floor`` (y down,
+    the camera at y = 0, ``floor`` metres above the floor), z in [0, length]."""
+
+    width: float = 4.0
+    height: float = 2.0
+    length: float = 7.2
+    floor: float = 1.0
+
+
+def _rays(shape: tuple[int, int], hfov_deg: float) -> np.ndarray:
+    rows, cols = shape
+    f = (cols / 2) / math.tan(math.radians(hfov_deg) / 2)
+    u = (np.arange(cols) + 0.5 - cols / 2) / f
+    v = (np.arange(rows) + 0.5 - rows / 2) / f
+    d = np.empty((rows, cols, 3))
+    d[..., 0] = u[None, :]
+    d[..., 1] = v[:, None]
+    d[..., 2] = 1.0  # z-component 1: the ray parameter is the z-depth
+    return d
+
+
+def render_depth(camera: tuple[float, float, float], boxes: list[Box], *, room: Room = Room(),
+                 shape: tuple[int, int] = (240, 320), hfov_deg: float = TELLO_HFOV_DEG) -> np.ndarray:
+    """Z-depth (metres, float32) seen by a forward-looking camera at ``camera`` inside ``room``."""
+    d = _rays(shape, hfov_deg)
+    o = np.asarray(camera, dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / d
+        # Leaving the room: for each axis the wall the ray points at.
+        lo = np.array([-room.width / 2, -(room.height - room.floor), 0.0])
+        hi = np.array([room.width / 2, room.floor, room.length])
+        t_wall = np.where(d > 0, (hi - o) * inv, np.where(d < 0, (lo - o) * inv, np.inf)).min(axis=-1)
+        depth = t_wall
+        for b in boxes:
+            c, s = np.asarray(b.center), np.asarray(b.size) / 2
+            t1, t2 = (c - s - o) * inv, (c + s - o) * inv
+            t_near = np.minimum(t1, t2).max(axis=-1)
+            t_far = np.maximum(t1, t2).min(axis=-1)
+            hit = (t_near <= t_far) & (t_near > 0)
+            depth = np.where(hit, np.minimum(depth, t_near), depth)
+    return depth.astype(np.float32)
+
+
+def demo_scene() -> tuple[list[Box], list[tuple[float, float, float]]]:
+    """Boxes and camera positions of the shipped sequence: a straight flight toward a 60×50×75 cm box on
+    the floor, with a 60×40×80 cm box and a 120 cm tall object to the sides."""
+    boxes = [
+        Box((0.1, 1.0 - 0.375, 5.0), (0.6, 0.75, 0.5)),    # in the path
+        Box((-1.4, 1.0 - 0.40, 2.6), (0.6, 0.8, 0.4)),     # left, passed early
+        Box((1.45, 1.0 - 0.60, 3.8), (0.4, 1.2, 0.4)),     # right, tall
+    ]
+    cams = [(0.0, 0.4, z) for z in np.linspace(0.3, 4.35, 24)]
+    return boxes, cams
+
+
+def make_demo_sequence(shape: tuple[int, int] = (240, 320)) -> np.ndarray:
+    """(24, H, W) float32 metres, as shipped (before millimetre quantisation)."""
+    boxes, cams = demo_scene()
+    return np.stack([render_depth(c, boxes, shape=shape) for c in cams])
+
+
+def save_sequence(path: str | Path, depth: np.ndarray) -> None:
+    """Saves depth in metres as uint16 millimetres in a compressed ``.npz`` (key ``depth_mm``)."""
+    mm = np.clip(np.rint(np.asarray(depth) * 1000.0), 1, 65535).astype(np.uint16)
+    np.savez_compressed(path, depth_mm=mm)
+
+
+def demo_sequence() -> np.ndarray:
+    """The shipped demo sequence: (24, 240, 320) float32 metres."""
+    with resources.as_file(resources.files("fastobstacle") / "data" / DEMO_FILE) as p:
+        return load_sequence(p)
+
+
+def demo_sequence_path() -> Path:
+    return Path(str(resources.files("fastobstacle") / "data" / DEMO_FILE))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m fastobstacle.samples", description="Render the demo depth sequence.")
+    ap.add_argument("out", type=Path, help="output .npz file")
+    args = ap.parse_args(argv)
+    save_sequence(args.out, make_demo_sequence())
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

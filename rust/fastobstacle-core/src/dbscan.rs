@@ -1,0 +1,273 @@
+//! DBSCAN over the cells of an image grid, label-for-label equal to `sklearn.cluster.DBSCAN`.
+//!
+//! Each cell `(r, c)` with value `v` is the point `(r·sr, c·sc, v·sv)`. Because the first two features lie
+//! on a lattice, the cells that can be within `eps` of a cell are a fixed window of `(dr, dc)` offsets; no
+//! tree is needed. Every candidate pair is then tested with the same floating-point expression scikit-learn's
+//! KD-tree uses (`Σ (a_k − b_k)² ≤ eps²`, summed in feature order), so boundary cases agree too.
+//!
+//! Labelling follows sklearn's `dbscan_inner`: scan cells in row-major order; every unlabelled core cell
+//! starts the next cluster, which is grown completely before the scan goes on. A border cell therefore
+//! belongs to the lowest-numbered cluster that has a core cell within `eps` of it; the result does not
+//! depend on the order in which a cluster is grown.
+
+use crate::error::{check_len, Error, Result};
+use crate::value::{first_non_finite, GridValue};
+
+/// Label of cells that belong to no cluster.
+pub const NOISE: i32 = -1;
+
+/// Parameters of [`dbscan_grid`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DbscanParams {
+    /// Neighbourhood radius (inclusive), in feature units.
+    pub eps: f64,
+    /// Neighbours, the cell itself included, that make a cell a core cell.
+    pub min_samples: usize,
+    /// Multipliers of the row and column index in the feature vector.
+    pub coord_scale: (f64, f64),
+    /// Multiplier of the cell value in the feature vector.
+    pub value_scale: f64,
+}
+
+impl DbscanParams {
+    pub fn new(eps: f64, min_samples: usize) -> Self {
+        DbscanParams { eps, min_samples, coord_scale: (1.0, 1.0), value_scale: 1.0 }
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        if !(self.eps.is_finite() && self.eps > 0.0) {
+            return Err(Error::invalid("eps", format!("must be a finite number > 0, got {}", self.eps)));
+        }
+        if self.min_samples < 1 {
+            return Err(Error::invalid("min_samples", format!("must be ≥ 1, got {}", self.min_samples)));
+        }
+        let (sr, sc) = self.coord_scale;
+        if !(sr.is_finite() && sr > 0.0 && sc.is_finite() && sc > 0.0) {
+            return Err(Error::invalid("coord_scale", format!("both entries must be finite and > 0, got ({sr}, {sc})")));
+        }
+        if !(self.value_scale.is_finite() && self.value_scale >= 0.0) {
+            return Err(Error::invalid("value_scale", format!("must be finite and ≥ 0, got {}", self.value_scale)));
+        }
+        Ok(())
+    }
+}
+
+/// The window of lattice offsets that may hold neighbours. Offsets are kept when their nominal spatial
+/// distance is within eps plus a relative margin far above rounding error; the exact test decides.
+fn offsets(rows: usize, cols: usize, p: &DbscanParams) -> Vec<(isize, isize)> {
+    let eps2 = p.eps * p.eps;
+    let slack = eps2 * (1.0 + 1e-9) + 1e-12;
+    let (sr, sc) = p.coord_scale;
+    let max_dr = ((p.eps / sr).floor() as usize + 1).min(rows.saturating_sub(1)) as isize;
+    let max_dc = ((p.eps / sc).floor() as usize + 1).min(cols.saturating_sub(1)) as isize;
+    let mut out = Vec::new();
+    for dr in -max_dr..=max_dr {
+        let a = dr as f64 * sr;
+        for dc in -max_dc..=max_dc {
+            let b = dc as f64 * sc;
+            if a * a + b * b <= slack {
+                out.push((dr, dc));
+            }
+        }
+    }
+    out
+}
+
+/// Features of one grid, precomputed once per call.
+struct Features {
+    rows: Vec<f64>,
+    cols: Vec<f64>,
+    vals: Vec<f64>,
+    ncols: usize,
+    eps2: f64,
+}
+
+impl Features {
+    fn new<T: GridValue>(values: &[T], rows: usize, cols: usize, p: &DbscanParams) -> Self {
+        Features {
+            rows: (0..rows).map(|r| r as f64 * p.coord_scale.0).collect(),
+            cols: (0..cols).map(|c| c as f64 * p.coord_scale.1).collect(),
+            vals: values.iter().map(|v| v.to_f64() * p.value_scale).collect(),
+            ncols: cols,
+            eps2: p.eps * p.eps,
+        }
+    }
+
+    /// sklearn's KD-tree test: squared differences summed in feature order, compared with eps².
+    #[inline(always)]
+    fn within(&self, r0: usize, c0: usize, r1: usize, c1: usize) -> bool {
+        let d0 = self.rows[r0] - self.rows[r1];
+        let d1 = self.cols[c0] - self.cols[c1];
+        let d2 = self.vals[r0 * self.ncols + c0] - self.vals[r1 * self.ncols + c1];
+        let mut t = d0 * d0;
+        t += d1 * d1;
+        t += d2 * d2;
+        t <= self.eps2
+    }
+}
+
+/// Clusters the cells of a `rows × cols` grid (row-major `values`) and writes one label per cell into
+/// `labels`: `0, 1, …` numbered in order of discovery, [`NOISE`] for the rest. Returns the cluster count.
+pub fn dbscan_grid<T: GridValue>(values: &[T], rows: usize, cols: usize, params: &DbscanParams, labels: &mut [i32]) -> Result<usize> {
+    params.validate()?;
+    check_len("grid", values.len(), rows, cols)?;
+    check_len("labels", labels.len(), rows, cols)?;
+    if let Some(index) = first_non_finite(values) {
+        return Err(Error::NonFinite { name: "grid", index });
+    }
+    let n = values.len();
+    if n == 0 {
+        return Ok(0);
+    }
+    if n > i32::MAX as usize {
+        return Err(Error::invalid("grid", format!("{n} cells is more than labels of type int32 can number")));
+    }
+    let f = Features::new(values, rows, cols, params);
+    let window = offsets(rows, cols, params);
+
+    // Neighbour counts, offset by offset over the rectangle of cells for which the offset stays inside the
+    // grid: long straight loops the compiler can keep in registers.
+    let mut count = vec![0u32; n];
+    for &(dr, dc) in &window {
+        let r_lo = (-dr).max(0) as usize;
+        let r_hi = (rows as isize - dr.max(0)) as usize;
+        let c_lo = (-dc).max(0) as usize;
+        let c_hi = (cols as isize - dc.max(0)) as usize;
+        for r in r_lo..r_hi {
+            let rq = (r as isize + dr) as usize;
+            let base = r * cols;
+            for c in c_lo..c_hi {
+                let cq = (c as isize + dc) as usize;
+                count[base + c] += f.within(r, c, rq, cq) as u32;
+            }
+        }
+    }
+    let min_samples = params.min_samples.min(u32::MAX as usize) as u32;
+    let core: Vec<bool> = count.iter().map(|&k| k >= min_samples).collect();
+    drop(count);
+
+    labels.fill(NOISE);
+    let mut next: i32 = 0;
+    let mut stack: Vec<usize> = Vec::new();
+    for seed in 0..n {
+        if labels[seed] != NOISE || !core[seed] {
+            continue;
+        }
+        labels[seed] = next;
+        stack.push(seed);
+        while let Some(p) = stack.pop() {
+            // Only core cells spread the cluster; border cells are labelled but not expanded.
+            let (pr, pc) = (p / cols, p % cols);
+            for &(dr, dc) in &window {
+                let qr = pr as isize + dr;
+                let qc = pc as isize + dc;
+                if qr < 0 || qc < 0 || qr >= rows as isize || qc >= cols as isize {
+                    continue;
+                }
+                let (qr, qc) = (qr as usize, qc as usize);
+                let q = qr * cols + qc;
+                if labels[q] == NOISE && f.within(pr, pc, qr, qc) {
+                    labels[q] = next;
+                    if core[q] {
+                        stack.push(q);
+                    }
+                }
+            }
+        }
+        next += 1;
+    }
+    Ok(next as usize)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// Textbook DBSCAN over explicit feature vectors, written as sklearn's `dbscan_inner` reads.
+    fn brute(values: &[f64], rows: usize, cols: usize, p: &DbscanParams) -> Vec<i32> {
+        let n = rows * cols;
+        let feat: Vec<[f64; 3]> = (0..n)
+            .map(|i| [(i / cols) as f64 * p.coord_scale.0, (i % cols) as f64 * p.coord_scale.1, values[i] * p.value_scale])
+            .collect();
+        let near = |a: usize, b: usize| {
+            let mut t = 0.0;
+            for k in 0..3 {
+                let d = feat[a][k] - feat[b][k];
+                t += d * d;
+            }
+            t <= p.eps * p.eps
+        };
+        let nb: Vec<Vec<usize>> = (0..n).map(|i| (0..n).filter(|&j| near(i, j)).collect()).collect();
+        let core: Vec<bool> = nb.iter().map(|v| v.len() >= p.min_samples).collect();
+        let mut labels = vec![NOISE; n];
+        let mut next = 0;
+        for i in 0..n {
+            if labels[i] != NOISE || !core[i] {
+                continue;
+            }
+            let mut stack = vec![i];
+            while let Some(q) = stack.pop() {
+                if labels[q] == NOISE {
+                    labels[q] = next;
+                    if core[q] {
+                        stack.extend(nb[q].iter().copied().filter(|&v| labels[v] == NOISE));
+                    }
+                }
+            }
+            next += 1;
+        }
+        labels
+    }
+
+    #[test]
+    fn two_flat_regions_are_two_clusters() {
+        let (rows, cols) = (6, 8);
+        let grid: Vec<u8> = (0..rows * cols).map(|i| if i % cols < 4 { 10 } else { 200 }).collect();
+        let mut labels = vec![0; rows * cols];
+        let n = dbscan_grid(&grid, rows, cols, &DbscanParams::new(1.5, 3), &mut labels).unwrap();
+        assert_eq!(n, 2);
+        assert_eq!(labels[0], 0);
+        assert_eq!(labels[cols - 1], 1);
+    }
+
+    #[test]
+    fn min_samples_one_makes_everything_core() {
+        let grid = [0u8, 100, 200];
+        let mut labels = [9; 3];
+        let n = dbscan_grid(&grid, 1, 3, &DbscanParams::new(0.5, 1), &mut labels).unwrap();
+        assert_eq!((n, labels), (3, [0, 1, 2]));
+    }
+
+    #[test]
+    fn rejects_bad_parameters_and_values() {
+        let mut labels = [0; 4];
+        let g = [0f32; 4];
+        assert!(matches!(dbscan_grid(&g, 2, 2, &DbscanParams::new(0.0, 1), &mut labels), Err(Error::InvalidArgument { name: "eps", .. })));
+        assert!(matches!(dbscan_grid(&g, 2, 2, &DbscanParams::new(1.0, 0), &mut labels), Err(Error::InvalidArgument { name: "min_samples", .. })));
+        assert!(matches!(dbscan_grid(&g, 4, 2, &DbscanParams::new(1.0, 1), &mut labels), Err(Error::Shape { .. })));
+        let nan = [0.0, f32::NAN, 0.0, 0.0];
+        assert_eq!(dbscan_grid(&nan, 2, 2, &DbscanParams::new(1.0, 1), &mut labels), Err(Error::NonFinite { name: "grid", index: 1 }));
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(300))]
+        #[test]
+        fn equals_brute_force(
+            rows in 1usize..9, cols in 1usize..9,
+            eps in 0.3f64..4.0, min_samples in 1usize..8,
+            sr in prop::sample::select(vec![0.5, 1.0, 2.0, 0.7]),
+            sc in prop::sample::select(vec![0.5, 1.0, 2.0, 1.3]),
+            sv in prop::sample::select(vec![0.0, 0.25, 1.0, 0.1]),
+            seed in any::<u64>(),
+        ) {
+            let mut s = seed;
+            let vals: Vec<u8> = (0..rows * cols).map(|_| { s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407); ((s >> 59) as u8) * 2 }).collect();
+            let p = DbscanParams { eps, min_samples, coord_scale: (sr, sc), value_scale: sv };
+            let mut labels = vec![0; rows * cols];
+            dbscan_grid(&vals, rows, cols, &p, &mut labels).unwrap();
+            let want = brute(&vals.iter().map(|&v| v as f64).collect::<Vec<_>>(), rows, cols, &p);
+            prop_assert_eq!(labels, want);
+        }
+    }
+}

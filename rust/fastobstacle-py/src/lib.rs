@@ -1,0 +1,27 @@
+//! `fastobstacle._core`: the thin pyo3 layer over `fastobstacle-core`. Validation that needs Python
+//! (dtype dispatch, contiguity) happens in the `fastobstacle` package; everything here hands NumPy memory to
+//! the core without copying and releases the GIL while the core works.
+
+mod arrays;
+mod dbscan;
+mod errors;
+mod obstacle;
+mod resize;
+mod roi;
+
+use pyo3::prelude::*;
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    errors::register(m)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_function(wrap_pyfunction!(dbscan::dbscan_grid_u8, m)?)?;
+    m.add_function(wrap_pyfunction!(dbscan::dbscan_grid_u16, m)?)?;
+    m.add_function(wrap_pyfunction!(dbscan::dbscan_grid_f32, m)?)?;
+    m.add_function(wrap_pyfunction!(dbscan::dbscan_grid_f64, m)?)?;
+    m.add_function(wrap_pyfunction!(roi::roi_fraction, m)?)?;
+    m.add_function(wrap_pyfunction!(resize::normalize_depth, m)?)?;
+    m.add_function(wrap_pyfunction!(resize::resize_bilinear_u8, m)?)?;
+    m.add_class::<obstacle::Algorithm1>()?;
+    Ok(())
+}
