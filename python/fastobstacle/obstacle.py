@@ -66,10 +66,21 @@ class ObstacleConfig:
         return cls(grid_shape=(w // 4, h // 4), roi=Roi.fractions(10 / 80, 30 / 80, 20 / 60, 40 / 60))
 
     @classmethod
-    def metric(cls, near: float = 0.2, far: float = 10.0, input_shape: tuple[int, int] = (240, 320)) -> ObstacleConfig:
-        """The reference with a fixed depth range instead of per-frame min–max: 0 at ``near``, 255 at ``far``
-        (in the depth map's units, metres by default)."""
-        return replace(cls.reference(input_shape), normalization="fixed", depth_range=(float(near), float(far)))
+    def metric(cls, near: float = 0.2, far: float = 10.0, stop_distance: float = 1.5,
+               input_shape: tuple[int, int] = (240, 320)) -> ObstacleConfig:
+        """A metric variant of the reference, for depth maps in real units (metres by default).
+
+        Depth is mapped with the fixed range ``near → 0``, ``far → 255`` instead of per-frame min–max, and
+        every cluster whose mean depth is nearer than ``stop_distance`` is foreground
+        (``cluster_fraction = 1``): a wall that fills the view is then an obstacle when it is near and not
+        when it is far, which min–max normalisation cannot tell apart (SPEC §1, known weaknesses)."""
+        near, far, stop = float(near), float(far), float(stop_distance)
+        if not (np.isfinite(near) and np.isfinite(far) and far > near):
+            raise InvalidInputError(f"depth_range: needs finite near < far, got ({near}, {far})")
+        if not near < stop <= far:
+            raise InvalidInputError(f"stop_distance: must lie in ({near}, {far}], got {stop}")
+        return replace(cls.reference(input_shape), normalization="fixed", depth_range=(near, far),
+                       cluster_fraction=1.0, max_mean_depth=(stop - near) / (far - near) * 255.0)
 
     def __post_init__(self) -> None:
         rows, cols = as_pair(self.grid_shape, "grid_shape", kind=float)

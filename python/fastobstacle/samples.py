@@ -78,14 +78,14 @@ def render_depth(camera: tuple[float, float, float], boxes: list[Box], *, room: 
 
 
 def demo_scene() -> tuple[list[Box], list[tuple[float, float, float]]]:
-    """Boxes and camera positions of the shipped sequence: a straight flight toward a 60×50×75 cm box on
-    the floor, with a 60×40×80 cm box and a 120 cm tall object to the sides."""
+    """Boxes and camera positions of the shipped sequence: a straight flight 0.9 m above the floor toward a
+    120 cm tall object, past a 60×50×75 cm box on the left and a 60×40×80 cm box on the right."""
     boxes = [
-        Box((0.1, 1.0 - 0.375, 5.0), (0.6, 0.75, 0.5)),    # in the path
-        Box((-1.4, 1.0 - 0.40, 2.6), (0.6, 0.8, 0.4)),     # left, passed early
-        Box((1.45, 1.0 - 0.60, 3.8), (0.4, 1.2, 0.4)),     # right, tall
+        Box((0.1, 1.0 - 0.60, 5.0), (0.6, 1.2, 0.5)),     # in the path, 120 cm tall
+        Box((-1.4, 1.0 - 0.375, 2.6), (0.6, 0.75, 0.5)),  # left, passed early
+        Box((1.45, 1.0 - 0.40, 3.8), (0.6, 0.8, 0.4)),    # right
     ]
-    cams = [(0.0, 0.4, z) for z in np.linspace(0.3, 4.35, 24)]
+    cams = [(0.0, 0.1, z) for z in np.linspace(0.3, 4.2, 24)]
     return boxes, cams
 
 

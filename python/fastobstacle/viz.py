@@ -12,6 +12,8 @@ if TYPE_CHECKING:
 
 RED = (0, 0, 255)
 GREEN = (0, 200, 0)
+#: Height in pixels of the caption strip under the panels.
+CAPTION_HEIGHT = 22
 
 
 def depth_to_jet(depth: np.ndarray) -> np.ndarray:
@@ -34,7 +36,8 @@ def depth_to_jet(depth: np.ndarray) -> np.ndarray:
 
 
 def obstacle_panel(result: ObstacleResult, depth: np.ndarray | None = None, *, height: int = 240) -> np.ndarray:
-    """``depth (JET) | obstacle map`` at ``height`` pixels, ROI in red (obstacle) or green, a caption."""
+    """``depth (JET) | obstacle map`` at ``height`` pixels, ROI in red (obstacle) or green, and a caption
+    strip of :data:`CAPTION_HEIGHT` pixels below."""
     src = depth if depth is not None else result.grid
     src_h, src_w = np.asarray(src).shape[:2]
     width = max(1, round(height * src_w / src_h))
@@ -50,6 +53,10 @@ def obstacle_panel(result: ObstacleResult, depth: np.ndarray | None = None, *, h
     colour = RED if result.obstacle else GREEN
     for img in (left, right):
         cv2.rectangle(img, (round(c0 * sx), round(r0 * sy)), (round(c1 * sx) - 1, round(r1 * sy) - 1), colour, 2)
-    caption = f"{'OBSTACLE' if result.obstacle else 'clear'}  roi {result.roi_fraction:.2f}"
-    cv2.putText(right, caption, (6, height - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.45, colour, 1, cv2.LINE_AA)
-    return np.hstack([left, np.full((height, 4, 3), 40, np.uint8), right])
+    panels = np.hstack([left, np.full((height, 4, 3), 40, np.uint8), right])
+    # Caption on its own strip below the panels, where the obstacle map cannot hide it.
+    bar = np.zeros((CAPTION_HEIGHT, panels.shape[1], 3), np.uint8)
+    caption = (f"{'OBSTACLE' if result.obstacle else 'clear'}   ROI covered {result.roi_fraction:.2f} "
+               f"(threshold {result.roi_threshold:.2f})   {result.n_clusters} clusters")
+    cv2.putText(bar, caption, (6, CAPTION_HEIGHT - 7), cv2.FONT_HERSHEY_SIMPLEX, 0.45, colour, 1, cv2.LINE_AA)
+    return np.vstack([panels, bar])

@@ -124,27 +124,17 @@ pub fn dbscan_grid<T: GridValue>(values: &[T], rows: usize, cols: usize, params:
     }
     let f = Features::new(values, rows, cols, params);
     let window = offsets(rows, cols, params);
-
-    // Neighbour counts, offset by offset over the rectangle of cells for which the offset stays inside the
-    // grid: long straight loops the compiler can keep in registers.
-    let mut count = vec![0u32; n];
-    for &(dr, dc) in &window {
-        let r_lo = (-dr).max(0) as usize;
-        let r_hi = (rows as isize - dr.max(0)) as usize;
-        let c_lo = (-dc).max(0) as usize;
-        let c_hi = (cols as isize - dc.max(0)) as usize;
-        for r in r_lo..r_hi {
-            let rq = (r as isize + dr) as usize;
-            let base = r * cols;
-            for c in c_lo..c_hi {
-                let cq = (c as isize + dc) as usize;
-                count[base + c] += f.within(r, c, rq, cq) as u32;
-            }
-        }
-    }
-    let min_samples = params.min_samples.min(u32::MAX as usize) as u32;
-    let core: Vec<bool> = count.iter().map(|&k| k >= min_samples).collect();
-    drop(count);
+    // Core cells: neighbours (the cell itself included) ≥ min_samples. Small windows keep a bit per offset,
+    // so the labelling pass need not test distances again.
+    let (core, masks): (Vec<bool>, Option<Vec<u64>>) = if window.len() <= 64 {
+        let mut m = Masks(vec![0u64; n]);
+        neighbour_pass(&f, rows, cols, &window, &mut m);
+        (m.0.iter().map(|b| b.count_ones() as usize + 1 >= params.min_samples).collect(), Some(m.0))
+    } else {
+        let mut c = Counts(vec![0u32; n]);
+        neighbour_pass(&f, rows, cols, &window, &mut c);
+        (c.0.iter().map(|&k| k as usize + 1 >= params.min_samples).collect(), None)
+    };
 
     labels.fill(NOISE);
     let mut next: i32 = 0;
@@ -156,20 +146,33 @@ pub fn dbscan_grid<T: GridValue>(values: &[T], rows: usize, cols: usize, params:
         labels[seed] = next;
         stack.push(seed);
         while let Some(p) = stack.pop() {
-            // Only core cells spread the cluster; border cells are labelled but not expanded.
+            // Only core cells are pushed, so every popped cell spreads the cluster; border cells are
+            // labelled when reached but not expanded.
             let (pr, pc) = (p / cols, p % cols);
-            for &(dr, dc) in &window {
-                let qr = pr as isize + dr;
-                let qc = pc as isize + dc;
-                if qr < 0 || qc < 0 || qr >= rows as isize || qc >= cols as isize {
-                    continue;
-                }
-                let (qr, qc) = (qr as usize, qc as usize);
-                let q = qr * cols + qc;
-                if labels[q] == NOISE && f.within(pr, pc, qr, qc) {
+            let mut visit = |k: usize| {
+                let (dr, dc) = window[k];
+                let q = (p as isize + dr * cols as isize + dc) as usize;
+                if labels[q] == NOISE {
                     labels[q] = next;
                     if core[q] {
                         stack.push(q);
+                    }
+                }
+            };
+            match &masks {
+                Some(m) => {
+                    let mut bits = m[p];
+                    while bits != 0 {
+                        visit(bits.trailing_zeros() as usize);
+                        bits &= bits - 1;
+                    }
+                }
+                None => {
+                    for (k, &(dr, dc)) in window.iter().enumerate() {
+                        let (qr, qc) = (pr as isize + dr, pc as isize + dc);
+                        if qr >= 0 && qc >= 0 && qr < rows as isize && qc < cols as isize && f.within(pr, pc, qr as usize, qc as usize) {
+                            visit(k);
+                        }
                     }
                 }
             }
@@ -177,6 +180,85 @@ pub fn dbscan_grid<T: GridValue>(values: &[T], rows: usize, cols: usize, params:
         next += 1;
     }
     Ok(next as usize)
+}
+
+/// The rectangle of cells `(r, c)` for which `(r + dr, c + dc)` is inside the grid.
+fn valid_range(rows: usize, cols: usize, dr: isize, dc: isize) -> (std::ops::Range<usize>, std::ops::Range<usize>) {
+    let r = (-dr).max(0) as usize..(rows as isize - dr.max(0)).max(0) as usize;
+    let c = (-dc).max(0) as usize..(cols as isize - dc.max(0)).max(0) as usize;
+    (r, c)
+}
+
+/// Whether `feat[r] − feat[r + d]` equals `feat[0] − feat[d]` bit for bit for every `r` and `d ≤ max_d`.
+/// True for the usual scales (integers and other dyadic numbers); then one spatial term per offset serves
+/// every cell and the inner loop only looks at values.
+fn lattice_is_exact(feat: &[f64], max_d: usize) -> bool {
+    (1..=max_d.min(feat.len().saturating_sub(1))).all(|d| {
+        let want = feat[0] - feat[d];
+        feat.iter().zip(&feat[d..]).all(|(a, b)| a - b == want)
+    })
+}
+
+/// Where a pair test's outcome goes: a neighbour count per cell, or a bit per window offset.
+trait Sink {
+    fn hit(&mut self, i: usize, j: usize, k: usize, mirror: usize, hit: bool);
+}
+
+struct Counts(Vec<u32>);
+impl Sink for Counts {
+    #[inline(always)]
+    fn hit(&mut self, i: usize, j: usize, _k: usize, _m: usize, hit: bool) {
+        self.0[i] += hit as u32;
+        self.0[j] += hit as u32;
+    }
+}
+
+struct Masks(Vec<u64>);
+impl Sink for Masks {
+    #[inline(always)]
+    fn hit(&mut self, i: usize, j: usize, k: usize, mirror: usize, hit: bool) {
+        self.0[i] |= (hit as u64) << k;
+        self.0[j] |= (hit as u64) << mirror;
+    }
+}
+
+/// Tests every unordered pair of cells one window offset apart, once. The window is symmetric and sorted,
+/// so offset `k` past the centre has its negation at `len − 1 − k`, and the test is symmetric too
+/// (`(a − b)² = (b − a)²`): one test serves both cells.
+fn neighbour_pass<S: Sink>(f: &Features, rows: usize, cols: usize, window: &[(isize, isize)], sink: &mut S) {
+    let w = window.len();
+    let max_dr = window.iter().map(|o| o.0.unsigned_abs()).max().unwrap_or(0);
+    let max_dc = window.iter().map(|o| o.1.unsigned_abs()).max().unwrap_or(0);
+    let exact = lattice_is_exact(&f.rows, max_dr) && lattice_is_exact(&f.cols, max_dc);
+    for (k, &(dr, dc)) in window.iter().enumerate().skip(w / 2 + 1) {
+        let mirror = w - 1 - k;
+        let (rr, cr) = valid_range(rows, cols, dr, dc);
+        let step = dr * cols as isize + dc;
+        if exact {
+            // Same operation order as `Features::within`: d0², then + d1², then + d2².
+            let d0 = f.rows[0] - f.rows[dr.unsigned_abs()];
+            let d1 = f.cols[0] - f.cols[dc.unsigned_abs()];
+            let mut s01 = d0 * d0;
+            s01 += d1 * d1;
+            for r in rr {
+                let base = r * cols;
+                for c in cr.clone() {
+                    let i = base + c;
+                    let j = (i as isize + step) as usize;
+                    let d2 = f.vals[i] - f.vals[j];
+                    sink.hit(i, j, k, mirror, s01 + d2 * d2 <= f.eps2);
+                }
+            }
+        } else {
+            for r in rr {
+                let rq = (r as isize + dr) as usize;
+                for c in cr.clone() {
+                    let cq = (c as isize + dc) as usize;
+                    sink.hit(r * cols + c, rq * cols + cq, k, mirror, f.within(r, c, rq, cq));
+                }
+            }
+        }
+    }
 }
 
 #[cfg(test)]

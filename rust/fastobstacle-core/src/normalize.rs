@@ -33,14 +33,34 @@ macro_rules! normalize_impl {
             if depth.is_empty() {
                 return Err(Error::shape("depth", "at least one value", "an empty array"));
             }
-            let mut lo = <$t>::INFINITY;
-            let mut hi = <$t>::NEG_INFINITY;
-            for (i, &d) in depth.iter().enumerate() {
-                if !d.is_finite() {
-                    return Err(Error::NonFinite { name: "depth", index: i });
+            // Branch-free passes over 8 independent lanes, which the compiler turns into SIMD min/max: no
+            // loop-carried dependency on a single accumulator. NaN/inf set a flag (x − x is 0 exactly
+            // when x is finite); the index of the bad value is searched only on failure.
+            const LANES: usize = 8;
+            let mut lo8 = [<$t>::INFINITY; LANES];
+            let mut hi8 = [<$t>::NEG_INFINITY; LANES];
+            let mut bad8 = [false; LANES];
+            let chunks = depth.chunks_exact(LANES);
+            let tail = chunks.remainder();
+            for ch in chunks {
+                for k in 0..LANES {
+                    let d = ch[k];
+                    lo8[k] = if d < lo8[k] { d } else { lo8[k] };
+                    hi8[k] = if d > hi8[k] { d } else { hi8[k] };
+                    bad8[k] |= (d - d) != 0.0;
                 }
-                lo = lo.min(d);
-                hi = hi.max(d);
+            }
+            let mut bad = bad8.iter().any(|&b| b);
+            let mut lo = lo8.iter().copied().fold(<$t>::INFINITY, |a, d| if d < a { d } else { a });
+            let mut hi = hi8.iter().copied().fold(<$t>::NEG_INFINITY, |a, d| if d > a { d } else { a });
+            for &d in tail {
+                lo = if d < lo { d } else { lo };
+                hi = if d > hi { d } else { hi };
+                bad |= (d - d) != 0.0;
+            }
+            if bad {
+                let index = depth.iter().position(|d| !d.is_finite()).unwrap_or(0);
+                return Err(Error::NonFinite { name: "depth", index });
             }
             match mode {
                 Normalization::MinMax => {
@@ -50,8 +70,9 @@ macro_rules! normalize_impl {
                         return Ok(NormalizeInfo { min: lo as f64, max: hi as f64, constant: true });
                     }
                     for (o, &d) in out.iter_mut().zip(depth) {
-                        // Truncation, not rounding, as NumPy's astype does; the value is within [0, 255].
-                        *o = ((d - lo) / span * 255.0) as u8;
+                        // Truncation, not rounding, as NumPy's astype does. The value is within [0, 255], so
+                        // going through i32 (a plain SIMD conversion) gives the same byte as a direct cast.
+                        *o = (((d - lo) / span * 255.0) as i32) as u8;
                     }
                 }
                 Normalization::Fixed { near, far } => {
@@ -61,7 +82,7 @@ macro_rules! normalize_impl {
                     let (near, span) = (near as $t, (far - near) as $t);
                     for (o, &d) in out.iter_mut().zip(depth) {
                         let x = ((d - near) / span).clamp(0.0, 1.0);
-                        *o = (x * 255.0) as u8;
+                        *o = ((x * 255.0) as i32) as u8;
                     }
                 }
             }
