@@ -154,3 +154,9 @@ print('alive')
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0 and out.stdout.strip() == "alive", out.stderr
+
+
+def test_a_rust_panic_becomes_internal_error_and_the_interpreter_lives_on():
+    with pytest.raises(fo.InternalError, match="deliberate test panic"):
+        _core._panic_for_tests()
+    assert fo.dbscan_grid(np.zeros((2, 2), np.uint8), 1.0, 1).tolist() == [[0, 0], [0, 0]]

@@ -11,6 +11,13 @@ mod roi;
 
 use pyo3::prelude::*;
 
+/// Panics inside the guarded, GIL-released section; lets the tests prove that a panic in the core reaches
+/// Python as `fastobstacle.InternalError` and leaves the interpreter running.
+#[pyfunction]
+fn _panic_for_tests(py: Python<'_>) -> PyResult<()> {
+    errors::run_detached(py, || -> Result<(), fastobstacle_core::Error> { panic!("deliberate test panic") })
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::register(m)?;
@@ -23,5 +30,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(resize::normalize_depth, m)?)?;
     m.add_function(wrap_pyfunction!(resize::resize_bilinear_u8, m)?)?;
     m.add_class::<obstacle::Algorithm1>()?;
+    m.add_function(wrap_pyfunction!(_panic_for_tests, m)?)?;
     Ok(())
 }
