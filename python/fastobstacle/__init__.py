@@ -21,6 +21,7 @@ from . import _core
 from ._core import FastObstacleError, InternalError, InvalidInputError
 from .dbscan import dbscan_grid
 from .obstacle import ClusterStats, ObstacleConfig, ObstacleDetector, ObstacleResult
+from .depth_model import DepthModel, DepthResult
 from .roi import Roi, roi_fraction
 
 __version__: str = _core.__version__
@@ -30,6 +31,8 @@ logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 __all__ = [
     "ClusterStats",
+    "DepthModel",
+    "DepthResult",
     "FastObstacleError",
     "InternalError",
     "InvalidInputError",
