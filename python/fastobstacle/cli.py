@@ -85,6 +85,45 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_eval_depth(args: argparse.Namespace) -> int:
+    from .depth_io import find_rgbd_pairs, read_rgbd_pair
+    from .depth_model import DepthModel
+    from .eval_depth import baselines, evaluate, format_table, write_json
+
+    if args.model is None:
+        model = DepthModel.default(threads=args.threads)
+    else:
+        size = tuple(args.input_size) if args.input_size else None
+        model = DepthModel.from_onnx(args.model, input_size=size, color=args.color, output=args.encoding, threads=args.threads)
+    sets: dict[str, tuple[list, int]] = {}
+    if args.data is not None:
+        pairs = find_rgbd_pairs(args.data)
+        if not pairs:
+            raise ValueError(f"data: no rgb/depth PNG pairs under {args.data}")
+        pairs = pairs[: args.max_images] if args.max_images else pairs
+        sets[str(args.data)] = ([read_rgbd_pair(r, d) for r, d in pairs], len(pairs))
+    if args.middlebury:
+        from .datasets import middlebury_motorcycle
+
+        sets["Middlebury 2014 Motorcycle (real)"] = ([middlebury_motorcycle()], 1)
+    if not sets:
+        raise ValueError("data: give --data DIR and/or --middlebury")
+    report = {}
+    for name, (samples, n) in sets.items():
+        predictors = {f"fastobstacle model ({Path(model.source).name})": lambda rgb: model.predict(rgb, color="rgb").depth}
+        if not args.no_baselines:
+            med = float(np.nanmedian(np.concatenate([d[np.isfinite(d)].ravel() for _, d in samples])))
+            predictors.update(baselines(med, camera_height=args.camera_height))
+        results = evaluate(samples, predictors, align=args.align, min_depth=args.min_depth, max_depth=args.max_depth, total=n)
+        report[name] = results
+        print(f"\n{name}: {n} image(s), align={args.align}\n")
+        print(format_table(results, swapped_rel=args.swapped_rel))
+    if args.json:
+        write_json(args.json, report, model=model.source, align=args.align, min_depth=args.min_depth, max_depth=args.max_depth)
+        print(f"\nwrote {args.json}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="fastobstacle", description="Real-time obstacle detection for small drones.")
     ap.add_argument("--version", action="version", version=f"fastobstacle {__version__}")
@@ -106,6 +145,28 @@ def build_parser() -> argparse.ArgumentParser:
                      help="16-bit PNG units per metre (default: %(default)s, i.e. millimetres)")
     det.add_argument("--no-images", action="store_true", help="write only summary.jsonl")
     det.set_defaults(func=_cmd_detect)
+
+    ev = sub.add_parser("eval", help="evaluations (depth, ...)")
+    evsub = ev.add_subparsers(dest="what", required=True)
+    ed = evsub.add_parser("depth", help="depth model metrics (SPEC §3) beside the paper's Table 1")
+    ed.add_argument("--data", type=Path, default=None, help="folder of rgb/depth PNG pairs (depth uint16 mm)")
+    ed.add_argument("--middlebury", action="store_true", help="also the real Middlebury 2014 Motorcycle pair (scikit-image)")
+    ed.add_argument("--model", type=Path, default=None, help="ONNX depth model (default: the shipped one)")
+    ed.add_argument("--encoding", default="metric", choices=["metric", "densedepth", "inverse", "relative_inverse"],
+                    help="output encoding of --model (default: %(default)s)")
+    ed.add_argument("--input-size", type=int, nargs=2, metavar=("H", "W"), default=None)
+    ed.add_argument("--color", choices=["rgb", "bgr"], default="rgb", help="channel order --model was trained on")
+    ed.add_argument("--align", choices=["none", "median", "scale_shift", "scale_shift_inverse"], default="none",
+                    help="align predictions to the ground truth first (for relative models)")
+    ed.add_argument("--swapped-rel", action="store_true", help="report the reference code's swapped REL, mean(|p-g|/p)")
+    ed.add_argument("--min-depth", type=float, default=0.1)
+    ed.add_argument("--max-depth", type=float, default=10.0)
+    ed.add_argument("--camera-height", type=float, default=1.0, help="floor-prior baseline's camera height (m)")
+    ed.add_argument("--no-baselines", action="store_true", help="skip the constant and floor-prior baselines")
+    ed.add_argument("--max-images", type=int, default=None)
+    ed.add_argument("--threads", type=int, default=2)
+    ed.add_argument("--json", type=Path, default=None, help="write the results as JSON")
+    ed.set_defaults(func=_cmd_eval_depth)
     return ap
 
 

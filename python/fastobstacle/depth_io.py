@@ -62,3 +62,38 @@ def load_sequence(path: str | Path) -> np.ndarray:
         if "depth" in z:
             return z["depth"].astype(np.float32)
     raise InvalidInputError(f"path: {path} has neither a 'depth_mm' nor a 'depth' array")
+
+
+def find_rgbd_pairs(root: str | Path) -> list[tuple[Path, Path]]:
+    """(rgb, depth) PNG pairs under ``root``, as the simulated depth set writes them: an RGB file with
+    ``rgb`` in its name (or in an ``rgb/`` folder) and its depth twin with ``depth`` in place of ``rgb``
+    (beside it, or in a sibling ``depth/`` folder). Sorted by path."""
+    root = Path(root)
+    if not root.is_dir():
+        raise InvalidInputError(f"data: {root} is not a folder")
+    pairs = []
+    for rgb in sorted(root.rglob("*.png")):
+        in_rgb_dir = rgb.parent.name == "rgb"
+        if "rgb" not in rgb.name and not in_rgb_dir:
+            continue
+        candidates = [rgb.with_name(rgb.name.replace("rgb", "depth"))]
+        if in_rgb_dir:
+            candidates += [rgb.parent.parent / "depth" / rgb.name.replace("rgb", "depth"), rgb.parent.parent / "depth" / rgb.name]
+        for c in candidates:
+            if c != rgb and c.is_file():
+                pairs.append((rgb, c))
+                break
+    return pairs
+
+
+def read_rgbd_pair(rgb_path: str | Path, depth_path: str | Path, *, png_scale: float = 1000.0) -> tuple[np.ndarray, np.ndarray]:
+    """RGB uint8 (H, W, 3, RGB order) and depth float32 metres with NaN where the PNG holds 0."""
+    bgr = cv2.imread(str(rgb_path), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise InvalidInputError(f"path: cannot read {rgb_path} as an image")
+    raw = cv2.imread(str(depth_path), cv2.IMREAD_UNCHANGED)
+    if raw is None or raw.dtype != np.uint16 or raw.ndim != 2:
+        raise InvalidInputError(f"path: {depth_path} is not a single-channel 16-bit depth PNG")
+    depth = raw.astype(np.float32) / np.float32(png_scale)
+    depth[raw == 0] = np.nan
+    return np.ascontiguousarray(bgr[..., ::-1]), depth

@@ -1,0 +1,232 @@
+"""Trains the shipped depth model: a small U-Net-like encoder–decoder in the spirit of SPEC §3 (skip
+connections, DenseDepth's target encoding and loss), on the simulated depth set, exported to ONNX.
+
+    python -m fastobstacle.train.depth --data DIR --out python/fastobstacle/models/depth_default.onnx
+
+DIR holds the simulated depth set (``fastobstacle sim depth-set``): RGB PNGs and uint16 millimetre depth
+PNGs. What differs from the reference, and why: the encoder is a few depthwise-separable stages trained from
+scratch instead of an ImageNet DenseNet169 (no weights can be downloaded here, and the whole frame must run at
+≥ 30 fps on two CPU cores); Adam at 1e-3 with cosine decay instead of 1e-4 for 40 epochs (minutes of CPU, not
+53 GPU hours). Target encoding, loss and augmentation are the reference's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..depth_io import find_rgbd_pairs
+
+log = logging.getLogger(__name__)
+
+#: (height, width) the network takes; its output is half that, like DenseDepth's.
+INPUT_SIZE = (192, 256)
+MIN_DEPTH_CM, MAX_DEPTH_CM = 10.0, 1000.0
+
+
+def _torch():
+    try:
+        import torch
+    except ImportError:  # pragma: no cover - depends on the environment
+        raise SystemExit("training needs PyTorch: pip install 'fastobstacle[train]'") from None
+    return torch
+
+
+def build_model(width: int = 16):
+    """The network: encoder at 1/2 … 1/32 with depthwise-separable stages, decoder with bilinear ×2
+    upsampling and skip connections, LeakyReLU(0.2) as in the reference's decoder, output at 1/2."""
+    torch = _torch()
+    nn = torch.nn
+
+    def sep(cin, cout, stride=1):
+        return nn.Sequential(
+            nn.Conv2d(cin, cin, 3, stride, 1, groups=cin, bias=False), nn.BatchNorm2d(cin), nn.ReLU(inplace=True),
+            nn.Conv2d(cin, cout, 1, bias=False), nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
+
+    class Up(nn.Module):
+        def __init__(self, cin, cskip, cout):
+            super().__init__()
+            self.conv = nn.Sequential(nn.Conv2d(cin + cskip, cout, 3, 1, 1), nn.LeakyReLU(0.2, inplace=True),
+                                      nn.Conv2d(cout, cout, 3, 1, 1, groups=cout), nn.Conv2d(cout, cout, 1),
+                                      nn.LeakyReLU(0.2, inplace=True))
+
+        def forward(self, x, skip):
+            x = nn.functional.interpolate(x, size=skip.shape[-2:], mode="bilinear", align_corners=False)
+            return self.conv(torch.cat([x, skip], 1))
+
+    class TinyDepthNet(nn.Module):
+        def __init__(self, w):
+            super().__init__()
+            self.stem = nn.Sequential(nn.Conv2d(3, w, 3, 2, 1, bias=False), nn.BatchNorm2d(w), nn.ReLU(inplace=True))  # 1/2
+            self.e2 = sep(w, 2 * w, 2)       # 1/4
+            self.e3 = sep(2 * w, 4 * w, 2)   # 1/8
+            self.e4 = sep(4 * w, 6 * w, 2)   # 1/16
+            self.e5 = nn.Sequential(sep(6 * w, 8 * w, 2), sep(8 * w, 8 * w))  # 1/32, wide context
+            self.d4 = Up(8 * w, 6 * w, 6 * w)
+            self.d3 = Up(6 * w, 4 * w, 4 * w)
+            self.d2 = Up(4 * w, 2 * w, 2 * w)
+            self.d1 = Up(2 * w, w, w)
+            self.head = nn.Conv2d(w, 1, 3, 1, 1)
+
+        def forward(self, x):
+            s1 = self.stem(x)
+            s2 = self.e2(s1)
+            s3 = self.e3(s2)
+            s4 = self.e4(s3)
+            s5 = self.e5(s4)
+            y = self.d4(s5, s4)
+            y = self.d3(y, s3)
+            y = self.d2(y, s2)
+            y = self.d1(y, s1)
+            # DenseDepth's target 1000 / depth_cm lies in [1, 100]; softplus keeps the output positive.
+            return nn.functional.softplus(self.head(y)) + 0.5
+
+    return TinyDepthNet(width)
+
+
+def to_target(depth_m: np.ndarray) -> np.ndarray:
+    """DenseDepth's encoding: 1000 / depth_cm, depth clipped to [10 cm, 10 m]."""
+    cm = np.clip(depth_m * 100.0, MIN_DEPTH_CM, MAX_DEPTH_CM)
+    return (1000.0 / cm).astype(np.float32)
+
+
+def load_pairs(pairs: list[tuple[Path, Path]]) -> tuple[np.ndarray, np.ndarray]:
+    """RGB uint8 (N, H, W, 3) at INPUT_SIZE and depth metres (N, H/2, W/2)."""
+    import cv2
+
+    h, w = INPUT_SIZE
+    rgbs, depths = [], []
+    for rp, dp in pairs:
+        bgr = cv2.imread(str(rp), cv2.IMREAD_COLOR)
+        d = cv2.imread(str(dp), cv2.IMREAD_UNCHANGED)
+        if bgr is None or d is None or d.dtype != np.uint16:
+            raise SystemExit(f"unreadable pair {rp} / {dp}")
+        rgbs.append(cv2.resize(bgr, (w, h), interpolation=cv2.INTER_AREA)[..., ::-1])
+        dm = d.astype(np.float32) / 1000.0
+        dm[d == 0] = np.nan  # 0 = no depth
+        depths.append(cv2.resize(dm, (w // 2, h // 2), interpolation=cv2.INTER_NEAREST))
+    return np.stack(rgbs), np.stack(depths)
+
+
+def densedepth_loss(pred, target, valid):
+    """1.0 · clip((1 − SSIM) / 2, 0, 1) + 1.0 · mean|∇ŷ − ∇y| + 0.1 · mean|ŷ − y| (SPEC §3), SSIM with
+    max_val 100 over 7×7 windows; invalid pixels take the prediction's value so they add no error."""
+    torch = _torch()
+    f = torch.nn.functional
+    target = torch.where(valid, target, pred.detach())
+    l1 = (pred - target).abs().mean()
+    gx = lambda t: t[..., :, 1:] - t[..., :, :-1]  # noqa: E731
+    gy = lambda t: t[..., 1:, :] - t[..., :-1, :]  # noqa: E731
+    edges = (gx(pred) - gx(target)).abs().mean() + (gy(pred) - gy(target)).abs().mean()
+    c1, c2 = (0.01 * 100) ** 2, (0.03 * 100) ** 2
+    mu_p, mu_t = f.avg_pool2d(pred, 7, 1, 3), f.avg_pool2d(target, 7, 1, 3)
+    var_p = f.avg_pool2d(pred * pred, 7, 1, 3) - mu_p**2
+    var_t = f.avg_pool2d(target * target, 7, 1, 3) - mu_t**2
+    cov = f.avg_pool2d(pred * target, 7, 1, 3) - mu_p * mu_t
+    ssim = ((2 * mu_p * mu_t + c1) * (2 * cov + c2)) / ((mu_p**2 + mu_t**2 + c1) * (var_p + var_t + c2))
+    l_ssim = torch.clamp((1 - ssim.mean()) / 2, 0, 1)
+    return l_ssim + edges + 0.1 * l1
+
+
+def train(data: Path, out: Path, *, epochs: int = 20, batch: int = 16, lr: float = 1e-3, seed: int = 0,
+          width: int = 16, val_fraction: float = 0.1, threads: int | None = None) -> dict:
+    torch = _torch()
+    from tqdm import tqdm
+
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    if threads:
+        torch.set_num_threads(threads)
+    pairs = find_rgbd_pairs(data)
+    if not pairs:
+        raise SystemExit(f"no rgb/depth PNG pairs under {data}")
+    t_start = time.time()
+    rgb, depth = load_pairs(pairs)
+    order = rng.permutation(len(rgb))
+    n_val = max(1, int(len(rgb) * val_fraction))
+    val_idx, train_idx = order[:n_val], order[n_val:]
+    x_all = torch.from_numpy(rgb).permute(0, 3, 1, 2).contiguous()  # uint8, converted per batch
+    y_all = torch.from_numpy(np.where(np.isfinite(depth), to_target(np.nan_to_num(depth, nan=1.0)), np.nan))[:, None]
+
+    model = build_model(width)
+    opt = torch.optim.Adam(model.parameters(), lr=lr)
+    steps = epochs * math.ceil(len(train_idx) / batch)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps, pct_start=0.1)
+    history = []
+    for epoch in range(epochs):
+        model.train()
+        perm = rng.permutation(train_idx)
+        total = 0.0
+        bar = tqdm(range(0, len(perm), batch), desc=f"epoch {epoch + 1}/{epochs}", unit="batch", leave=False)
+        for s in bar:
+            idx = torch.from_numpy(perm[s : s + batch])
+            x = x_all[idx].float() / 255.0
+            y = y_all[idx]
+            # The reference's augmentation: horizontal flip and colour-channel permutation, each p = 0.5.
+            if rng.random() < 0.5:
+                x, y = x.flip(-1), y.flip(-1)
+            if rng.random() < 0.5:
+                x = x[:, torch.from_numpy(rng.permutation(3))]
+            valid = torch.isfinite(y)
+            pred = model(x)
+            loss = densedepth_loss(pred, torch.nan_to_num(y, nan=1.0), valid)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            sched.step()
+            total += float(loss) * len(idx)
+            bar.set_postfix(loss=f"{float(loss):.4f}")
+        history.append(total / len(train_idx))
+        log.info("epoch %d: loss %.4f", epoch + 1, history[-1])
+        print(f"epoch {epoch + 1}/{epochs}: train loss {history[-1]:.4f}")
+    wall = time.time() - t_start
+
+    model.eval()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    export_onnx(model, out)
+    meta = {"input_size": list(INPUT_SIZE), "color": "rgb", "mean": [0.0, 0.0, 0.0], "std": [1.0, 1.0, 1.0],
+            "output": "densedepth", "width": width, "parameters": int(sum(p.numel() for p in model.parameters())),
+            "train": {"data": str(data), "pairs": len(pairs), "train": int(len(train_idx)), "val": int(n_val),
+                      "epochs": epochs, "batch": batch, "lr": lr, "seed": seed, "wall_s": round(wall, 1),
+                      "loss": [round(v, 5) for v in history]}}
+    out.with_suffix(".json").write_text(json.dumps(meta, indent=2) + "\n")
+    return meta
+
+
+def export_onnx(model, out: Path) -> None:
+    torch = _torch()
+    h, w = INPUT_SIZE
+    dummy = torch.zeros(1, 3, h, w)
+    kwargs = dict(input_names=["image"], output_names=["depth"], opset_version=17)
+    try:
+        torch.onnx.export(model, (dummy,), str(out), dynamo=False, **kwargs)
+    except TypeError:  # older torch without the dynamo switch
+        torch.onnx.export(model, (dummy,), str(out), **kwargs)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m fastobstacle.train.depth", description=__doc__.splitlines()[0])
+    ap.add_argument("--data", type=Path, required=True, help="simulated depth set folder")
+    ap.add_argument("--out", type=Path, default=Path("python/fastobstacle/models/depth_default.onnx"))
+    ap.add_argument("--epochs", type=int, default=20)
+    ap.add_argument("--batch", type=int, default=16)
+    ap.add_argument("--lr", type=float, default=1e-3)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--width", type=int, default=16)
+    ap.add_argument("--threads", type=int, default=None)
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    meta = train(args.data, args.out, epochs=args.epochs, batch=args.batch, lr=args.lr, seed=args.seed,
+                 width=args.width, threads=args.threads)
+    print(json.dumps(meta["train"], indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
