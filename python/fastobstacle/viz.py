@@ -60,3 +60,24 @@ def obstacle_panel(result: ObstacleResult, depth: np.ndarray | None = None, *, h
                f"(threshold {result.roi_threshold:.2f})   {result.n_clusters} clusters")
     cv2.putText(bar, caption, (6, CAPTION_HEIGHT - 7), cv2.FONT_HERSHEY_SIMPLEX, 0.45, colour, 1, cv2.LINE_AA)
     return np.vstack([panels, bar])
+
+
+def monocular_panel(result, image: np.ndarray, *, color: str = "rgb", height: int = 240) -> np.ndarray:
+    """The paper's display: the frame | depth in JET | obstacle map, ROI red on obstacle, green otherwise."""
+    img = np.asarray(image)
+    if img.dtype != np.uint8:
+        img = (np.clip(img, 0, 1) * 255).astype(np.uint8)
+    bgr = img[..., ::-1] if color == "rgb" else img
+    h, w = img.shape[:2]
+    width = max(1, round(height * w / h))
+    frame = cv2.resize(np.ascontiguousarray(bgr), (width, height), interpolation=cv2.INTER_AREA)
+    o = result.obstacle
+    r0, r1, c0, c1 = o.roi
+    gr, gc = o.grid.shape
+    colour = RED if o.obstacle else GREEN
+    cv2.rectangle(frame, (round(c0 * width / gc), round(r0 * height / gr)),
+                  (round(c1 * width / gc) - 1, round(r1 * height / gr) - 1), colour, 2)
+    right = obstacle_panel(o, result.depth.depth, height=height)
+    bar = np.zeros((right.shape[0] - height, width + 4, 3), np.uint8)
+    left = np.vstack([np.hstack([frame, np.full((height, 4, 3), 40, np.uint8)]), bar])
+    return np.hstack([left, right])

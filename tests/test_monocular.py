@@ -1,0 +1,31 @@
+"""RGB → depth model → Algorithm 1, on a real onnxruntime session of a model built here."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from _onnx_models import linear_depth_model
+
+import fastobstacle as fo
+from fastobstacle.monocular import MonocularObstacleDetector
+from fastobstacle.viz import CAPTION_HEIGHT
+
+
+def test_detect_equals_model_then_algorithm1(tmp_path):
+    p = tmp_path / "m.onnx"
+    linear_depth_model(p, weights=(1.0, 1.0, 1.0), bias=0.2, size=(96, 128))
+    model = fo.DepthModel.from_onnx(p)
+    det = MonocularObstacleDetector(model)
+    rng = np.random.default_rng(0)
+    # A bright (far) frame with a dark (near) block in the ROI's place.
+    img = np.full((480, 640, 3), 220, np.uint8)
+    img[40:240, 200:440] = 10
+    img = np.clip(img.astype(int) + rng.integers(-5, 6, img.shape), 0, 255).astype(np.uint8)
+    res = det.detect(img, color="rgb")
+    depth = cv2.resize(model.predict(img, color="rgb").depth, (320, 240), interpolation=cv2.INTER_LINEAR)
+    ref = fo.ObstacleDetector().detect(depth)
+    assert res.is_obstacle == ref.obstacle and res.obstacle.roi_fraction == ref.roi_fraction
+    assert res.is_obstacle  # the dark block is near and fills the ROI
+    assert set(res.timings_ms) == {"preprocess", "inference", "algorithm1", "total"}
+    pic = res.plot(img)
+    assert pic.shape[0] == 240 + CAPTION_HEIGHT and pic.shape[1] > 3 * 320
