@@ -93,7 +93,7 @@ def draw_detections(image: np.ndarray, detections: Detections, *, color: str = "
         r, g, b = class_colour(int(cid))
         col = (b, g, r) if bgr_order else (r, g, b)
         p1, p2 = (int(round(x1)), int(round(y1))), (int(round(x2)), int(round(y2)))
-        cv2.rectangle(out, p1, p2, col, thickness, cv2.LINE_AA)
+        cv2.rectangle(out, p1, p2, col, thickness, cv2.LINE_8)  # axis-aligned: exact colour, no blending
         label = f"{name} {score:.2f}"
         (tw, th), base = cv2.getTextSize(label, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
         # The label sits above the box, or inside it where the box touches the top edge.
