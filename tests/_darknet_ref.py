@@ -8,6 +8,38 @@ from __future__ import annotations
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
+#: A minimal valid YOLO cfg: conv (BN, leaky), maxpool, conv, one head of 3 anchors and 1 class.
+SMALL = """[net]
+width=32
+height=32
+channels=3
+
+[convolutional]
+batch_normalize=1
+filters=4
+size=3
+stride=1
+pad=1
+activation=leaky
+
+[maxpool]
+size=2
+stride=2
+
+[convolutional]
+size=1
+filters=18
+activation=linear
+
+[yolo]
+mask=0,1,2
+anchors=4,4, 8,8, 12,12
+classes=1
+num=3
+"""
+#: 4 (biases) + 3 · 4 (BN) + 4·3·3·3 (kernel) + 18 + 18·4
+SMALL_FLOATS = 4 + 12 + 108 + 18 + 72
+
 
 def cfg_sections(text: str) -> list[tuple[str, dict[str, str]]]:
     out: list[tuple[str, dict[str, str]]] = []

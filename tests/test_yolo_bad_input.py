@@ -9,39 +9,8 @@ import pytest
 import fastobstacle as fo
 from fastobstacle import darknet
 
-from _darknet_ref import write_weights_file
+from _darknet_ref import SMALL, SMALL_FLOATS, write_weights_file
 from _onnx_models import constant_model
-
-SMALL = """[net]
-width=32
-height=32
-channels=3
-
-[convolutional]
-batch_normalize=1
-filters=4
-size=3
-stride=1
-pad=1
-activation=leaky
-
-[maxpool]
-size=2
-stride=2
-
-[convolutional]
-size=1
-filters=18
-activation=linear
-
-[yolo]
-mask=0,1,2
-anchors=4,4, 8,8, 12,12
-classes=1
-num=3
-"""
-#: 4 (biases) + 3 · 4 (BN) + 4·3·3·3 (kernel) + 18 + 18·4
-SMALL_FLOATS = 4 + 12 + 108 + 18 + 72
 
 
 def write(tmp_path, cfg: str, n_floats: int | None = SMALL_FLOATS, name: str = "m"):

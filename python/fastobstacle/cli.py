@@ -3,6 +3,7 @@
 Subcommands:
   demo      Algorithm 1 on the shipped depth sequence (the README's first command).
   detect    Algorithm 1 on depth maps you bring: .npy, 16-bit PNG, .npz sequences or folders of them.
+  darknet2onnx  Convert a Darknet YOLO (.cfg + .weights) to ONNX for fastobstacle.Detector.
 """
 
 from __future__ import annotations
@@ -85,6 +86,17 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_darknet2onnx(args: argparse.Namespace) -> int:
+    from . import darknet
+
+    net = darknet.to_onnx(args.cfg, args.weights, args.out, names=args.names, fuse_bn=not args.keep_batchnorm)
+    print(f"wrote {args.out}: input images [batch, {net.channels}, {net.height}, {net.width}] (RGB / 255"
+          f"{' + depth' if net.channels == 4 else ''}), output [batch, {net.n_rows}, {5 + net.num_classes}] "
+          f"(cx, cy, w, h in input pixels, objectness, {net.num_classes} class probabilities) from "
+          f"{len(net.heads)} YOLO heads")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="fastobstacle", description="Real-time obstacle detection for small drones.")
     ap.add_argument("--version", action="version", version=f"fastobstacle {__version__}")
@@ -106,6 +118,16 @@ def build_parser() -> argparse.ArgumentParser:
                      help="16-bit PNG units per metre (default: %(default)s, i.e. millimetres)")
     det.add_argument("--no-images", action="store_true", help="write only summary.jsonl")
     det.set_defaults(func=_cmd_detect)
+
+    conv = sub.add_parser("darknet2onnx", help="convert a Darknet YOLO (.cfg + .weights) to ONNX")
+    conv.add_argument("cfg", type=Path, help="Darknet network description (.cfg)")
+    conv.add_argument("weights", type=Path, help="Darknet weights (.weights)")
+    conv.add_argument("out", type=Path, help="ONNX file to write")
+    conv.add_argument("--names", type=Path, default=None,
+                      help="class names, one a line (Darknet's .names); stored in the model's metadata")
+    conv.add_argument("--keep-batchnorm", action="store_true",
+                      help="keep BatchNormalization nodes instead of folding them into the convolutions")
+    conv.set_defaults(func=_cmd_darknet2onnx)
     return ap
 
 

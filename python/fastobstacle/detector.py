@@ -363,6 +363,10 @@ class Detector:
         if cfg.class_names is not None and scores.shape[1] != len(cfg.class_names):
             raise InvalidInputError(f"class_names: the model scores {scores.shape[1]} classes, "
                                     f"{len(cfg.class_names)} names were given")
+        if not np.isfinite(scores).all():
+            # NaN never passes `>= conf`, so such rows vanish; say so rather than return nothing silently.
+            log.warning("the model gave %d non-finite scores; those rows are dropped",
+                        int((~np.isfinite(scores)).sum()))
         if kind == "darknet" and cfg.multi_label:
             r, cls_ids = np.nonzero(scores >= cfg.conf)
             s = scores[r, cls_ids]
