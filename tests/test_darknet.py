@@ -13,6 +13,7 @@ import pytest
 
 import fastobstacle as fo
 from fastobstacle import darknet
+from fastobstacle.boxes import box_iou
 
 from _darknet_ref import cfg_sections, forward, random_params, write_weights_file
 
@@ -279,3 +280,30 @@ def test_cfg_parsing_details():
     assert [s.type for s in secs] == ["net", "convolutional", "maxpool"]
     assert secs[0].options == {"width": "32", "height": "16"} and secs[1].options["activation"] == "leaky"
     assert secs[2].line == 9
+
+
+@needs_data
+def test_from_darknet_converts_in_memory_and_agrees(tiny_onnx):
+    a = fo.Detector.from_onnx(tiny_onnx, letterbox=False)
+    b = fo.Detector.from_darknet(TINY / "yolov3-tiny.cfg", TINY / "yolov3-tiny.weights", names=TINY / "coco.names",
+                                 letterbox=False)
+    assert b.config == a.config
+    img = cv2.imread(str(DATA / "photos" / "person.jpg"))
+    da, db = a.detect(img, color="bgr"), b.detect(img, color="bgr")
+    assert da.class_names.tolist() == db.class_names.tolist() == ["person", "dog", "dog", "sheep"]
+    np.testing.assert_array_equal(da.xyxy, db.xyxy)
+
+
+@needs_data
+def test_letterbox_and_colour_order_matter_on_a_real_photo(tiny_onnx):
+    # The same photo, letterboxed or given in the wrong colour order, is a different input: the results move.
+    img = cv2.imread(str(DATA / "photos" / "dog.jpg"))
+    plain = fo.Detector.from_onnx(tiny_onnx, letterbox=False).detect(img, color="bgr")
+    boxed = fo.Detector.from_onnx(tiny_onnx, letterbox=True).detect(img, color="bgr")
+    swapped = fo.Detector.from_onnx(tiny_onnx, letterbox=False).detect(img, color="rgb")
+    assert "dog" in boxed.class_names.tolist()
+    dog = lambda d: d.xyxy[d.class_names.tolist().index("dog")]  # noqa: E731
+    # Both find the dog at about the same place of the original image, not at the same numbers.
+    assert box_iou([dog(plain)], [dog(boxed)])[0, 0] > 0.8
+    assert not np.allclose(dog(plain), dog(boxed), atol=0.5)
+    assert not np.allclose(plain.scores[:1], swapped.scores[:1], atol=1e-3)
