@@ -199,3 +199,12 @@ def test_class_names_count_must_match_the_model():
                                 class_names=["a", "b", "c"])
     with pytest.raises(fo.InvalidInputError, match="class_names: the model scores 2 classes, 3 names were given"):
         det.detect(np.zeros((64, 64, 3), np.uint8), color="rgb")
+
+
+def test_plot_needs_an_image_of_the_detections_size(rgb_and_rgbd):
+    d = rgb_and_rgbd[0].detect(np.zeros((20, 30, 3), np.uint8), color="rgb")
+    with pytest.raises(fo.InvalidInputError, match=r"image: the detections are for a \(20, 30\) image, got \(10, 30\)"):
+        d.plot(np.zeros((10, 30, 3), np.uint8))
+    with pytest.raises(fo.InvalidInputError, match="carry no image"):
+        fo.Detections(xyxy=np.zeros((0, 4)), scores=np.zeros(0), class_ids=np.zeros(0, int),
+                      class_names=np.array([], str), image_shape=(20, 30)).plot()

@@ -159,7 +159,7 @@ class Detections:
 
 
 @dataclass(frozen=True)
-class _Letterbox:
+class _Placement:
     """Where the resized image lies in the model input: input = original · scale + offset, per axis."""
 
     scale_x: float
@@ -308,7 +308,7 @@ class Detector:
             raise InvalidInputError("image: contains NaN or infinite values")
         return image
 
-    def preprocess(self, image: np.ndarray, *, color: str) -> tuple[np.ndarray, _Letterbox]:
+    def preprocess(self, image: np.ndarray, *, color: str) -> tuple[np.ndarray, _Placement]:
         """The model input ``[1, C, H, W]`` float32 for ``image`` and where the image lies in it."""
         img = self._check_image(image, color)
         cfg = self.config
@@ -324,11 +324,11 @@ class Detector:
             canvas = np.full((ih, iw, img.shape[2]), pad, dtype=img.dtype)
             canvas[top:top + nh, left:left + nw] = (
                 img if (nh, nw) == (h, w) else cv2.resize(img, (nw, nh), interpolation=cv2.INTER_LINEAR))
-            img, geo = canvas, _Letterbox(nw / w, nh / h, left, top)
+            img, geo = canvas, _Placement(nw / w, nh / h, left, top)
         else:
             if (h, w) != (ih, iw):
                 img = cv2.resize(img, (iw, ih), interpolation=cv2.INTER_LINEAR)
-            geo = _Letterbox(iw / w, ih / h, 0, 0)
+            geo = _Placement(iw / w, ih / h, 0, 0)
         if img.ndim == 2:  # cv2.resize drops a trailing axis of length 1; cannot happen for 3 or 4 channels
             img = img[:, :, None]
         order = [2, 1, 0] if color.lower() == "bgr" else [0, 1, 2]
@@ -380,7 +380,7 @@ class Detector:
         xyxy = np.concatenate([cxcywh[:, :2] - half, cxcywh[:, :2] + half], axis=1)
         return xyxy, s.astype(np.float32), cls_ids.astype(np.int64), True
 
-    def postprocess(self, out: np.ndarray, geo: _Letterbox, image_shape: tuple[int, int]
+    def postprocess(self, out: np.ndarray, geo: _Placement, image_shape: tuple[int, int]
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Boxes in original-image pixels, scores and class ids after NMS, best first."""
         cfg = self.config

@@ -8,6 +8,8 @@ from typing import TYPE_CHECKING
 import cv2
 import numpy as np
 
+from ._core import InvalidInputError
+
 if TYPE_CHECKING:
     from .detector import Detections
     from .obstacle import ObstacleResult
@@ -78,9 +80,10 @@ def draw_detections(image: np.ndarray, detections: Detections, *, color: str = "
     box and a ``name score`` label drawn; the result keeps the image's colour order."""
     img = np.asarray(image)
     if img.ndim != 3 or img.shape[2] < 3:
-        raise ValueError(f"image: expected (H, W, 3) or (H, W, 4), got shape {img.shape}")
+        raise InvalidInputError(f"image: expected (H, W, 3) or (H, W, 4), got shape {img.shape}")
     if tuple(img.shape[:2]) != tuple(detections.image_shape):
-        raise ValueError(f"image: the detections are for a {detections.image_shape} image, got {img.shape[:2]}")
+        raise InvalidInputError(f"image: the detections are for a {detections.image_shape} image, "
+                                f"got {img.shape[:2]}")
     rgb = img[:, :, :3]
     if rgb.dtype != np.uint8:
         # Float images are in 0..1 (what the detector takes); show them on 0..255.
