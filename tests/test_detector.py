@@ -205,3 +205,13 @@ def test_nms_threshold_is_strict():
     boxes = [[0, 0, 2, 1], [1, 0, 3, 1]]  # IoU exactly 1/3
     assert nms(boxes, [0.9, 0.8], 1 / 3).tolist() == [0, 1]
     assert nms(boxes, [0.9, 0.8], 0.33).tolist() == [0]
+
+
+def test_views_and_byte_order_give_the_same_input():
+    det = fo.Detector.from_onnx(constant_model(np.zeros((1, 1, 7), np.float32), size=(32, 48)), output="darknet")
+    img = np.random.default_rng(4).random((50, 80, 3)).astype(np.float32)
+    base, _ = det.preprocess(np.ascontiguousarray(img[::-1, ::2]), color="rgb")
+    view, _ = det.preprocess(img[::-1, ::2], color="rgb")
+    swapped, _ = det.preprocess(img.astype(">f4")[::-1, ::2], color="rgb")
+    np.testing.assert_array_equal(view, base)
+    np.testing.assert_array_equal(swapped, base)

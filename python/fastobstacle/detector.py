@@ -294,6 +294,8 @@ class Detector:
                                     f"got {color!r}")
         if not isinstance(image, np.ndarray):
             raise TypeError(f"image: expected a NumPy array (H, W, {c}), got {type(image).__name__}")
+        if image.dtype.newbyteorder("=") in _IMAGE_DTYPES and not image.dtype.isnative:
+            image = image.astype(image.dtype.newbyteorder("="))
         if image.dtype not in _IMAGE_DTYPES:
             raise TypeError(f"image: dtype {image.dtype} is not supported; expected uint8 (0..255) or "
                             f"float32/float64 (already scaled as the model expects)")
@@ -316,6 +318,7 @@ class Detector:
         h, w = img.shape[:2]
         if img.dtype == np.float64:
             img = img.astype(np.float32)  # cv2.resize works in float32; the model takes float32 anyway
+        img = np.ascontiguousarray(img)  # views (flips, crops) are copied once for OpenCV
         if cfg.letterbox:
             r = min(ih / h, iw / w)
             nw, nh = max(1, min(iw, round(w * r))), max(1, min(ih, round(h * r)))
@@ -329,8 +332,6 @@ class Detector:
             if (h, w) != (ih, iw):
                 img = cv2.resize(img, (iw, ih), interpolation=cv2.INTER_LINEAR)
             geo = _Placement(iw / w, ih / h, 0, 0)
-        if img.ndim == 2:  # cv2.resize drops a trailing axis of length 1; cannot happen for 3 or 4 channels
-            img = img[:, :, None]
         order = [2, 1, 0] if color.lower() == "bgr" else [0, 1, 2]
         order += list(range(3, img.shape[2]))
         x = img[:, :, order].transpose(2, 0, 1)[None]
