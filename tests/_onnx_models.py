@@ -1,5 +1,5 @@
-"""Small ONNX models built in the tests with the onnx package, so DepthModel meets real onnxruntime
-sessions whose outputs the tests can compute by hand."""
+"""Small ONNX models built in the tests with the onnx package, whose outputs the tests know: depth
+models for DepthModel, constant-output models for the Detector's pre- and post-processing."""
 
 from __future__ import annotations
 
@@ -41,3 +41,27 @@ def expected_linear_depth(x_chw01: np.ndarray, weights, bias, pool=2) -> np.ndar
     lin = np.tensordot(np.asarray(weights, np.float64), x_chw01.astype(np.float64), axes=1) + bias
     h, w = lin.shape
     return lin[: h // pool * pool, : w // pool * pool].reshape(h // pool, pool, w // pool, pool).mean(axis=(1, 3))
+
+
+def constant_model(output: np.ndarray, *, channels: int = 3, size: tuple[int, int] = (64, 64),
+                   dynamic: bool = False, metadata: dict[str, str] | None = None) -> bytes:
+    """A model whose output is ``output`` whatever the image (it still reads the image: output + 0·mean)."""
+    h, w = size
+    shape = ["batch", "c", "h", "w"] if dynamic else [1, channels, h, w]
+    inp = helper.make_tensor_value_info("images", TensorProto.FLOAT, shape)
+    out = helper.make_tensor_value_info("out", TensorProto.FLOAT, list(output.shape))
+    nodes = [
+        helper.make_node("ReduceMean", ["images"], ["m"], keepdims=0),
+        helper.make_node("Mul", ["m", "zero"], ["z"]),
+        helper.make_node("Add", ["const", "z"], ["out"]),
+    ]
+    inits = [numpy_helper.from_array(np.asarray(output, np.float32), "const"),
+             numpy_helper.from_array(np.array(0, np.float32), "zero")]
+    model = helper.make_model(helper.make_graph(nodes, "const", [inp], [out], inits),
+                              opset_imports=[helper.make_opsetid("", 13)])
+    model.ir_version = 8
+    if metadata:
+        helper.set_model_props(model, metadata)
+    onnx.checker.check_model(model)
+    return model.SerializeToString()
+
