@@ -8,11 +8,15 @@
 //! - [`resize`]: bilinear downscaling, bit-exact with OpenCV's `INTER_LINEAR` on uint8.
 //! - [`roi`]: the share of a region of interest that a mask covers.
 //! - [`obstacle`]: Algorithm 1 end to end, one frame per call.
+//! - [`projection`]: LiDAR points → sparse depth through a pinhole camera, with a z-buffer.
+//! - [`near_filter`]: the near-sample filter and the nearest-sample fill of sparse depth.
 
 pub mod dbscan;
 pub mod error;
+pub mod near_filter;
 pub mod normalize;
 pub mod obstacle;
+pub mod projection;
 pub mod resize;
 pub mod roi;
 pub mod value;

@@ -6,6 +6,7 @@ mod arrays;
 mod dbscan;
 mod errors;
 mod obstacle;
+mod projection;
 mod resize;
 mod roi;
 
@@ -22,6 +23,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(roi::roi_fraction, m)?)?;
     m.add_function(wrap_pyfunction!(resize::normalize_depth, m)?)?;
     m.add_function(wrap_pyfunction!(resize::resize_bilinear_u8, m)?)?;
+    m.add_function(wrap_pyfunction!(projection::project_points, m)?)?;
+    m.add_function(wrap_pyfunction!(projection::near_samples_mask, m)?)?;
+    m.add_function(wrap_pyfunction!(projection::keep_near_samples, m)?)?;
+    m.add_function(wrap_pyfunction!(projection::nearest_fill, m)?)?;
     m.add_class::<obstacle::Algorithm1>()?;
     Ok(())
 }
