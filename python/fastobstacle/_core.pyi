@@ -35,6 +35,26 @@ def normalize_depth(
     depth_range: tuple[float, float] | None = None,
 ) -> npt.NDArray[np.uint8]: ...
 def resize_bilinear_u8(src: npt.NDArray[np.uint8], out_rows: int, out_cols: int) -> npt.NDArray[np.uint8]: ...
+def project_points(
+    points: npt.NDArray[np.float32] | npt.NDArray[np.float64],
+    transform: npt.NDArray[np.float64],
+    camera: tuple[float, float, float, float, int, int],
+    rounding: str = "nearest",
+    min_depth: float = 0.0,
+    out: npt.NDArray[np.float32] | None = None,
+    return_index: bool = False,
+) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.int64] | None, dict[str, int]]: ...
+def near_samples_mask(sample_mask: npt.NDArray[np.uint8], radius: int, shape: str = "square") -> npt.NDArray[np.uint8]: ...
+def keep_near_samples(
+    dense: npt.NDArray[np.float32] | npt.NDArray[np.float64],
+    sample_mask: npt.NDArray[np.uint8],
+    radius: int,
+    shape: str = "square",
+    fill: float = -1.0,
+) -> npt.NDArray[np.float32] | npt.NDArray[np.float64]: ...
+def nearest_fill(
+    sparse: npt.NDArray[np.float32] | npt.NDArray[np.float64], sample_mask: npt.NDArray[np.uint8], empty: float = 0.0
+) -> npt.NDArray[np.float32] | npt.NDArray[np.float64]: ...
 
 class Algorithm1:
     def __init__(
