@@ -63,7 +63,10 @@ def test_telea_and_filtered_match_their_definitions(radius):
         np.testing.assert_array_equal(t[s > 0], s[s > 0])
         f = fo.densify(s, "telea_filtered", radius, filter_radius=3, filter_shape="disc", fill=-1.0)
         np.testing.assert_array_equal(f, fo.keep_near_samples(t, s > 0, 3, shape="disc", fill=-1.0))
-        assert (f == -1.0).any() or s.mean() > 0  # far-from-sample pixels exist at these densities
+        far = ~fo.near_samples_mask(s > 0, 3, shape="disc")
+        np.testing.assert_array_equal(f == -1.0, far)  # telea never produces -1 from positive depths
+        if seed == 2:
+            assert far.any()  # 1 % density leaves pixels far from every sample
     nf = fo.densify(s, "nearest_filtered", filter_radius=2)
     np.testing.assert_array_equal(nf, fo.keep_near_samples(fo.nearest_fill(s), s > 0, 2))
 
