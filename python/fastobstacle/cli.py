@@ -3,6 +3,7 @@
 Subcommands:
   demo      Algorithm 1 on the shipped depth sequence (the README's first command).
   detect    Algorithm 1 on depth maps you bring: .npy, 16-bit PNG, .npz sequences or folders of them.
+  lidar-view  A KITTI-format frame's image with its projected LiDAR depth and each densified variant.
 """
 
 from __future__ import annotations
@@ -85,6 +86,25 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_lidar_view(args: argparse.Namespace) -> int:
+    from .formats.kitti import load_kitti_frame
+    from .lidar_view import lidar_view
+
+    frame = load_kitti_frame(*args.paths, frame=args.frame, cam=args.cam)
+    if frame.image is None:
+        raise ValueError("lidar-view: the frame needs an image (.png)")
+    sparse = frame.sparse_depth(rounding=args.rounding, min_depth=args.min_depth)
+    picture = lidar_view(frame.image, sparse, max_depth=args.max_depth, telea_radius=args.telea_radius,
+                         filter_radius=args.filter_radius, filter_shape=args.filter_shape, layout=args.layout,
+                         dot=args.dot)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    if not cv2.imwrite(str(args.out), picture):
+        raise OSError(f"could not write {args.out}")
+    print(f"frame {frame.name}: {len(frame.points)} points, {int((sparse > 0).sum())} pixels with depth; "
+          f"wrote {args.out} ({picture.shape[1]}×{picture.shape[0]})")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="fastobstacle", description="Real-time obstacle detection for small drones.")
     ap.add_argument("--version", action="version", version=f"fastobstacle {__version__}")
@@ -106,6 +126,27 @@ def build_parser() -> argparse.ArgumentParser:
                      help="16-bit PNG units per metre (default: %(default)s, i.e. millimetres)")
     det.add_argument("--no-images", action="store_true", help="write only summary.jsonl")
     det.set_defaults(func=_cmd_detect)
+
+    lv = sub.add_parser("lidar-view", help="picture of a KITTI frame: image + projected LiDAR, and each densified variant",
+                        description="Reads a KITTI-format frame (velodyne .bin, calib .txt, image .png — as files, a "
+                        "folder holding them, or a split folder with velodyne/ calib/ image_2/) and writes a PNG: the "
+                        "image with the projected sparse depth, then nearest fill, Telea, and Telea + near-sample "
+                        "filter, all in JET on one depth scale.")
+    lv.add_argument("paths", nargs="+", metavar="FRAME_DIR_OR_FILES", help="a frame folder, or the .bin, .txt and .png files")
+    lv.add_argument("--out", type=Path, default=Path("lidar-view.png"), help="output PNG (default: %(default)s)")
+    lv.add_argument("--frame", default=None, help="frame id (file stem) when the folder holds several")
+    lv.add_argument("--cam", type=int, default=2, choices=(0, 1, 2, 3), help="KITTI camera (default: %(default)s)")
+    lv.add_argument("--rounding", choices=("nearest", "floor", "kitti"), default="nearest",
+                    help="pixel rounding of the projection (default: %(default)s)")
+    lv.add_argument("--min-depth", type=float, default=0.0, help="drop points nearer than this, metres (default: %(default)s)")
+    lv.add_argument("--max-depth", type=float, default=80.0, help="far end of the colour scale, metres (default: %(default)s)")
+    lv.add_argument("--telea-radius", type=int, default=1, help="Telea radius (default: %(default)s, as the thesis)")
+    lv.add_argument("--filter-radius", type=int, default=3, help="near-sample filter radius (default: %(default)s)")
+    lv.add_argument("--filter-shape", choices=("square", "disc"), default="square", help="(default: %(default)s)")
+    lv.add_argument("--layout", choices=("grid", "row"), default="grid",
+                    help="2×2 grid or four panels in a row (default: %(default)s)")
+    lv.add_argument("--dot", type=int, default=1, help="draw samples as (2·dot+1)² squares (default: %(default)s)")
+    lv.set_defaults(func=_cmd_lidar_view)
     return ap
 
 

@@ -202,10 +202,11 @@ def load_kitti_frame(*paths: PathLike, frame: str | int | None = None, cam: int 
         else:
             files = sorted(f for f in root.iterdir() if f.is_file())
             bin_path = _pick([f for f in files if f.suffix == ".bin"], ".bin", stem)
+            # With several calib or image files beside the scan, the scan's stem chooses.
             txts = [f for f in files if f.suffix == ".txt"]
-            calib_paths = [_pick(txts, "calib .txt", stem if len(txts) > 1 else None)]
+            calib_paths = [_pick(txts, "calib .txt", bin_path.stem if len(txts) > 1 else None)]
             imgs = [f for f in files if f.suffix.lower() in _IMAGE_EXT]
-            img_path = _pick(imgs, "image", stem if len(imgs) > 1 else None) if imgs else None
+            img_path = _pick(imgs, "image", bin_path.stem if len(imgs) > 1 else None) if imgs else None
     else:
         bins = [p for p in ps if p.suffix == ".bin"]
         calib_paths = [p for p in ps if p.suffix == ".txt"]
