@@ -24,15 +24,27 @@ pub enum Rounding {
     Kitti,
 }
 
-impl Rounding {
-    #[inline(always)]
-    fn apply(self, u: f64) -> f64 {
-        match self {
-            Rounding::Nearest => (u + 0.5).floor(),
-            Rounding::Floor => u.floor(),
-            Rounding::Kitti => u.round_ties_even() - 1.0,
-        }
-    }
+/// Round half to even, exactly as IEEE `roundeven` / NumPy's `np.round`, without a libm call: the
+/// baseline x86-64 target has no rounding instruction (SSE4.1), and `f64::floor` / `round_ties_even`
+/// compile to function calls that dominated the projection loop. For `|u| < 2⁵²`, adding and removing
+/// 2⁵² leaves exactly the nearest integer (ulp = 1 there, ties to even under the default rounding mode);
+/// larger magnitudes are already integers, ±inf and NaN pass through.
+#[inline(always)]
+pub fn round_half_even(u: f64) -> f64 {
+    const BIG: f64 = 4503599627370496.0; // 2⁵²
+    // On |u| and with the sign put back, so there is no branch on the sign (which would mispredict on
+    // LiDAR data: half the points are behind the camera); rounding half to even is symmetric in the sign.
+    let a = u.abs();
+    let r = ((a + BIG) - BIG).copysign(u);
+    if a < BIG { r } else { u }
+}
+
+/// `floor(u)`, exactly, from [`round_half_even`]: the nearest integer, minus one if it lies above `u`.
+#[inline(always)]
+pub fn floor_exact(u: f64) -> f64 {
+    let r = round_half_even(u);
+    // Subtract the comparison as a number rather than branch on it: it is a coin flip on real data.
+    r - ((r > u) as u8 as f64)
 }
 
 /// An ideal pinhole camera (no distortion). `width × height` pixels.
@@ -129,16 +141,31 @@ pub fn validate_transform(t: &[f64; 16]) -> Result<()> {
     Ok(())
 }
 
-/// Outputs of [`project_points`]. `zbuf` is scratch of `camera.pixels()` values; `depth` receives the
-/// sparse depth (0 = no sample); `index`, if given, the winning point's index per pixel (−1 = none).
+/// Scratch memory of [`project_points`], kept between calls so that a stream of frames allocates (and
+/// page-faults) nothing after the first: the points that land in the image, compacted, and a z-buffer.
+#[derive(Debug, Default, Clone)]
+pub struct ProjectionScratch {
+    pix: Vec<u32>,
+    z: Vec<f64>,
+    src: Vec<u32>,
+    zbuf: Vec<f64>,
+}
+
+/// Outputs of [`project_points`]: `depth` receives the sparse depth (0 = no sample); `index`, if given, the
+/// winning point's index per pixel (−1 = none). Both `camera.height × camera.width`, row-major.
 pub struct ProjectionOut<'a> {
-    pub zbuf: &'a mut [f64],
     pub depth: &'a mut [f32],
     pub index: Option<&'a mut [i64]>,
 }
 
 /// Projects `points` (row-major, `stride` = 3 or 4 values per point, only the first three used) through
 /// `transform` (row-major 4×4, camera ← points) into `camera`, keeping the nearest point per pixel.
+///
+/// Two passes. The first classifies every point without a data-dependent branch (about half of a LiDAR
+/// scan is behind the camera and most of the rest outside the image, so branches would mispredict all the
+/// time) and compacts the ones that land into `scratch`. The second runs the z-buffer over those only and
+/// touches only their pixels, so no pass over the whole image is needed except clearing the outputs.
+#[allow(clippy::too_many_arguments)]
 pub fn project_points<T: Coord>(
     points: &[T],
     stride: usize,
@@ -146,6 +173,7 @@ pub fn project_points<T: Coord>(
     camera: &Camera,
     rounding: Rounding,
     min_depth: f64,
+    scratch: &mut ProjectionScratch,
     out: ProjectionOut<'_>,
 ) -> Result<ProjectionStats> {
     camera.validate()?;
@@ -160,11 +188,14 @@ pub fn project_points<T: Coord>(
         return Err(Error::invalid("min_depth", format!("must be finite and ≥ 0, got {min_depth}")));
     }
     let npix = camera.pixels();
-    let ProjectionOut { zbuf, depth, index } = out;
-    for (name, len) in [("zbuf", zbuf.len()), ("depth", depth.len())] {
-        if len != npix {
-            return Err(Error::shape(name, format!("{}×{} values", camera.height, camera.width), format!("{len} values")));
-        }
+    let n = points.len() / stride;
+    // Compacted pixel and point indices are u32: 4 G pixels or points per call is far beyond any sensor.
+    if npix > u32::MAX as usize || n > u32::MAX as usize {
+        return Err(Error::invalid("points", format!("at most {} points and pixels per call, got {n} points, {npix} pixels", u32::MAX)));
+    }
+    let ProjectionOut { depth, index } = out;
+    if depth.len() != npix {
+        return Err(Error::shape("depth", format!("{}×{} values", camera.height, camera.width), format!("{} values", depth.len())));
     }
     if let Some(idx) = &index {
         if idx.len() != npix {
@@ -172,79 +203,186 @@ pub fn project_points<T: Coord>(
         }
     }
 
-    zbuf.fill(f64::INFINITY);
-    let mut stats = ProjectionStats { n_points: points.len() / stride, ..Default::default() };
+    let mut stats = classify_dispatch(points, stride, transform, camera, rounding, min_depth, scratch, simd_allowed());
+
+    depth.fill(0.0);
+    if scratch.zbuf.len() < npix {
+        scratch.zbuf.resize(npix, 0.0);
+    }
+    let ProjectionScratch { pix, z, src, zbuf } = scratch;
+    let m = stats.n_in_image;
+    let (pix, z, src) = (&pix[..m], &z[..m], &src[..m]);
+    // Only the pixels that will be written need a fresh z-buffer entry.
+    for &p in pix {
+        zbuf[p as usize] = f64::INFINITY;
+    }
+    // Points in index order; only a strictly nearer point takes a pixel, so at equal depth the lower index keeps it.
     match index {
         Some(idx) => {
             idx.fill(-1);
-            scatter(points, stride, transform, camera, rounding, min_depth, zbuf, &mut stats, |p, i| idx[p] = i as i64);
+            for k in 0..m {
+                let p = pix[k] as usize;
+                if z[k] < zbuf[p] {
+                    zbuf[p] = z[k];
+                    idx[p] = src[k] as i64;
+                }
+            }
         }
-        None => scatter(points, stride, transform, camera, rounding, min_depth, zbuf, &mut stats, |_, _| {}),
+        None => {
+            for k in 0..m {
+                let p = pix[k] as usize;
+                if z[k] < zbuf[p] {
+                    zbuf[p] = z[k];
+                }
+            }
+        }
     }
-
+    // Depths are > min_depth ≥ 0, so a negative entry marks a pixel already copied out (and counted).
     let mut filled = 0usize;
-    for (d, &z) in depth.iter_mut().zip(zbuf.iter()) {
-        if z < f64::INFINITY {
-            *d = z as f32;
+    for &p in pix {
+        let p = p as usize;
+        let v = zbuf[p];
+        if v >= 0.0 {
+            depth[p] = v as f32;
+            zbuf[p] = -1.0;
             filled += 1;
-        } else {
-            *d = 0.0;
         }
     }
     stats.n_pixels = filled;
     Ok(stats)
 }
 
-/// The z-buffer loop. `won(pixel, point)` records a new winner; it is a no-op when no index is wanted,
-/// and the closure is monomorphised away.
+/// Whether the AVX2 copy of the first pass may be used (the CPU has it and `FASTOBSTACLE_NO_SIMD` is unset).
+fn simd_allowed() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        static OK: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+        *OK.get_or_init(|| std::is_x86_feature_detected!("avx2") && std::env::var_os("FASTOBSTACLE_NO_SIMD").is_none())
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// One monomorphised first pass per (stride, rounding), so neither is decided per point; on x86-64 with
+/// AVX2 the same code compiled for 4-wide vectors. Results are identical either way: every operation is a
+/// correctly rounded IEEE add, multiply or divide (Rust never fuses them into FMAs), whatever the width.
 #[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn scatter<T: Coord, F: FnMut(usize, usize)>(
+fn classify_dispatch<T: Coord>(
     points: &[T],
     stride: usize,
     t: &[f64; 16],
     cam: &Camera,
     rounding: Rounding,
     min_depth: f64,
-    zbuf: &mut [f64],
-    stats: &mut ProjectionStats,
-    mut won: F,
-) {
-    let (w, h) = (cam.width as f64, cam.height as f64);
-    let width = cam.width;
-    let (mut nonfinite, mut behind, mut outside, mut inside) = (0usize, 0usize, 0usize, 0usize);
-    for (i, p) in points.chunks_exact(stride).enumerate() {
-        let (x, y, z) = (p[0].f64(), p[1].f64(), p[2].f64());
-        let xc = t[0] * x + t[1] * y + t[2] * z + t[3];
-        let yc = t[4] * x + t[5] * y + t[6] * z + t[7];
-        let zc = t[8] * x + t[9] * y + t[10] * z + t[11];
-        if !(xc.is_finite() && yc.is_finite() && zc.is_finite()) {
-            nonfinite += 1;
-            continue;
-        }
-        if zc <= min_depth {
-            behind += 1;
-            continue;
-        }
-        let col = rounding.apply(cam.fx * xc / zc + cam.cx);
-        let row = rounding.apply(cam.fy * yc / zc + cam.cy);
-        // Compared as f64 before any integer cast, so huge or NaN coordinates can't wrap into the image.
-        if !(col >= 0.0 && col < w && row >= 0.0 && row < h) {
-            outside += 1;
-            continue;
-        }
-        inside += 1;
-        let pix = row as usize * width + col as usize;
-        // Strictly nearer only: at equal depth the earlier (lower-index) point keeps the pixel.
-        if zc < zbuf[pix] {
-            zbuf[pix] = zc;
-            won(pix, i);
+    scratch: &mut ProjectionScratch,
+    simd: bool,
+) -> ProjectionStats {
+    macro_rules! run {
+        ($f:ident, $s:literal) => {
+            match rounding {
+                Rounding::Nearest => $f::<T, _, $s>(points, t, cam, min_depth, scratch, |u| floor_exact(u + 0.5)),
+                Rounding::Floor => $f::<T, _, $s>(points, t, cam, min_depth, scratch, floor_exact),
+                Rounding::Kitti => $f::<T, _, $s>(points, t, cam, min_depth, scratch, |u| round_half_even(u) - 1.0),
+            }
+        };
+    }
+    #[cfg(target_arch = "x86_64")]
+    if simd {
+        // SAFETY: `simd` is true only when the CPU reports AVX2 (`simd_allowed`, or a test that checked it).
+        return unsafe { if stride == 3 { run!(classify_avx2, 3) } else { run!(classify_avx2, 4) } };
+    }
+    let _ = simd;
+    if stride == 3 { run!(classify, 3) } else { run!(classify, 4) }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn classify_avx2<T: Coord, R: Fn(f64) -> f64, const STRIDE: usize>(
+    points: &[T],
+    t: &[f64; 16],
+    cam: &Camera,
+    min_depth: f64,
+    scratch: &mut ProjectionScratch,
+    round: R,
+) -> ProjectionStats {
+    classify::<T, R, STRIDE>(points, t, cam, min_depth, scratch, round)
+}
+
+/// First pass: camera coordinates, pixel, and the drop reason of every point, computed branch-free;
+/// points that land are appended to `scratch.{pix, z, src}` in index order. Returns the counts
+/// (`n_pixels` still 0). `round` is monomorphised per rounding convention.
+#[inline(always)]
+fn classify<T: Coord, R: Fn(f64) -> f64, const STRIDE: usize>(
+    points: &[T],
+    t: &[f64; 16],
+    cam: &Camera,
+    min_depth: f64,
+    scratch: &mut ProjectionScratch,
+    round: R,
+) -> ProjectionStats {
+    let n = points.len() / STRIDE;
+    // Every slot may be written before the count says whether it is kept, so size for all points.
+    for v in [&mut scratch.pix, &mut scratch.src] {
+        if v.len() < n {
+            v.resize(n, 0);
         }
     }
-    stats.n_nonfinite = nonfinite;
-    stats.n_behind = behind;
-    stats.n_outside = outside;
-    stats.n_in_image = inside;
+    if scratch.z.len() < n {
+        scratch.z.resize(n, 0.0);
+    }
+    let (pix, zs, src) = (&mut scratch.pix[..n], &mut scratch.z[..n], &mut scratch.src[..n]);
+    let (w, h) = (cam.width as f64, cam.height as f64);
+    let (fx, fy, cx, cy) = (cam.fx, cam.fy, cam.cx, cam.cy);
+    let (mut nonfinite, mut behind, mut outside, mut k) = (0usize, 0usize, 0usize, 0usize);
+    // Blocks of points in structure-of-arrays form: the arithmetic (two divisions per point) then runs
+    // over plain f64 arrays, which the compiler vectorises; only the compaction is scalar.
+    const BLOCK: usize = 128;
+    let (mut xb, mut yb, mut zb) = ([0.0f64; BLOCK], [0.0f64; BLOCK], [0.0f64; BLOCK]);
+    let mut cb = [0.0f64; BLOCK];
+    let mut base = 0usize;
+    for chunk in points.chunks(STRIDE * BLOCK) {
+        let m = chunk.len() / STRIDE;
+        for (j, p) in chunk.chunks_exact(STRIDE).enumerate() {
+            xb[j] = p[0].f64();
+            yb[j] = p[1].f64();
+            zb[j] = p[2].f64();
+        }
+        // Everything per point except the compaction, with no branch: the pixel as an exact f64
+        // (row·W + col < 2³² ≪ 2⁵³), or −1 for a dropped point.
+        let (mut nf, mut bh, mut os) = (0u32, 0u32, 0u32);
+        for (((x, y), z), c) in xb[..m].iter().zip(yb[..m].iter()).zip(zb[..m].iter_mut()).zip(cb[..m].iter_mut()) {
+            let (px, py, pz) = (*x, *y, *z);
+            let xc = t[0] * px + t[1] * py + t[2] * pz + t[3];
+            let yc = t[4] * px + t[5] * py + t[6] * pz + t[7];
+            let zc = t[8] * px + t[9] * py + t[10] * pz + t[11];
+            let col = round(fx * xc / zc + cx);
+            let row = round(fy * yc / zc + cy);
+            let finite = xc.is_finite() & yc.is_finite() & zc.is_finite();
+            let front = zc > min_depth;
+            // Compared as f64 before any integer cast, so huge or NaN coordinates can't wrap into the image.
+            let inside = (col >= 0.0) & (col < w) & (row >= 0.0) & (row < h);
+            nf += !finite as u32;
+            bh += (finite & !front) as u32;
+            os += (finite & front & !inside) as u32;
+            *z = zc;
+            *c = if finite & front & inside { row * w + col } else { -1.0 };
+        }
+        nonfinite += nf as usize;
+        behind += bh as usize;
+        outside += os as usize;
+        for j in 0..m {
+            let q = cb[j];
+            // Always write slot k; advance only for a kept point (branch-free compaction).
+            pix[k] = q as u32;
+            zs[k] = zb[j];
+            src[k] = (base + j) as u32;
+            k += (q >= 0.0) as usize;
+        }
+        base += m;
+    }
+    ProjectionStats { n_points: n, n_nonfinite: nonfinite, n_behind: behind, n_outside: outside, n_in_image: k, n_pixels: 0 }
 }
 
 #[cfg(test)]
@@ -259,8 +397,9 @@ mod tests {
 
     fn run(points: &[f64], stride: usize, c: &Camera, r: Rounding) -> (Vec<f32>, Vec<i64>, ProjectionStats) {
         let n = c.pixels();
-        let (mut z, mut d, mut idx) = (vec![0.0; n], vec![0.0f32; n], vec![0i64; n]);
-        let s = project_points(points, stride, &ID, c, r, 0.0, ProjectionOut { zbuf: &mut z, depth: &mut d, index: Some(&mut idx) }).unwrap();
+        let (mut d, mut idx) = (vec![7.0f32; n], vec![7i64; n]);
+        let mut scratch = ProjectionScratch::default();
+        let s = project_points(points, stride, &ID, c, r, 0.0, &mut scratch, ProjectionOut { depth: &mut d, index: Some(&mut idx) }).unwrap();
         (d, idx, s)
     }
 
@@ -312,9 +451,10 @@ mod tests {
     #[test]
     fn bad_arguments_are_errors() {
         let n = 16;
-        let (mut z, mut d) = (vec![0.0; n], vec![0.0f32; n]);
+        let mut d = vec![0.0f32; n];
+        let mut scratch = ProjectionScratch::default();
         let mut go = |t: &[f64; 16], c: &Camera, md: f64| {
-            project_points(&[0.0f64, 0.0, 1.0], 3, t, c, Rounding::Nearest, md, ProjectionOut { zbuf: &mut z, depth: &mut d, index: None })
+            project_points(&[0.0f64, 0.0, 1.0], 3, t, c, Rounding::Nearest, md, &mut scratch, ProjectionOut { depth: &mut d, index: None })
         };
         let mut singular = ID;
         singular[10] = 0.0;
@@ -329,6 +469,82 @@ mod tests {
         assert!(go(&ID, &cam(4, 4), -1.0).is_err());
         assert!(go(&ID, &cam(4, 4), 0.0).is_ok());
         assert!(go(&ID, &cam(5, 4), 0.0).is_err()); // buffers of the wrong size
+    }
+
+    #[test]
+    fn reused_scratch_gives_the_same_result_as_a_fresh_one() {
+        let mut seed = 3u64;
+        let mut next = move || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut shared = ProjectionScratch::default();
+        for case in 0..40 {
+            let c = cam(3 + case % 7, 2 + case % 5);
+            let n = (next() * 300.0) as usize;
+            let pts: Vec<f64> = (0..n * 3).map(|k| if k % 3 == 2 { next() * 6.0 - 1.0 } else { next() * 2.0 - 1.0 }).collect();
+            let np = c.pixels();
+            let (mut d1, mut i1, mut d2, mut i2) = (vec![0.0f32; np], vec![0i64; np], vec![0.0f32; np], vec![0i64; np]);
+            let s1 = project_points(&pts, 3, &ID, &c, Rounding::Nearest, 0.0, &mut shared, ProjectionOut { depth: &mut d1, index: Some(&mut i1) }).unwrap();
+            let mut fresh = ProjectionScratch::default();
+            let s2 = project_points(&pts, 3, &ID, &c, Rounding::Nearest, 0.0, &mut fresh, ProjectionOut { depth: &mut d2, index: Some(&mut i2) }).unwrap();
+            assert_eq!((d1, i1, s1), (d2, i2, s2));
+        }
+    }
+
+    #[test]
+    fn fast_rounding_equals_the_library_functions() {
+        let mut vals = vec![0.0, -0.0, 0.5, -0.5, 1.5, 2.5, -1.5, -2.5, 0.49999999999999994, -0.49999999999999994, 4503599627370495.5,
+            4503599627370496.0, -4503599627370495.5, 1e300, -1e300, f64::INFINITY, f64::NEG_INFINITY, f64::MIN_POSITIVE, -f64::MIN_POSITIVE];
+        let mut seed = 1u64;
+        for _ in 0..100_000 {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            let bits = seed >> 1;
+            let scale = [1.0, 1e3, 1e6, 1e15, 1e17][(seed % 5) as usize];
+            let v = ((bits >> 11) as f64 / (1u64 << 52) as f64 - 1.0) * scale;
+            vals.extend([v, (v * 2.0).round() / 2.0]);
+        }
+        for v in vals {
+            assert_eq!(round_half_even(v).to_bits() & !(1 << 63), v.round_ties_even().to_bits() & !(1 << 63), "{v}");
+            assert_eq!(round_half_even(v), v.round_ties_even(), "{v}");
+            assert_eq!(floor_exact(v), v.floor(), "{v}");
+        }
+        assert!(round_half_even(f64::NAN).is_nan() && floor_exact(f64::NAN).is_nan());
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_and_portable_first_pass_agree_bit_for_bit() {
+        if !std::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let mut seed = 17u64;
+        let mut next = move || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let specials = [f64::NAN, f64::INFINITY, -f64::INFINITY, 0.0, -0.0, 0.5, 1e300, -1e-300];
+        let c = Camera { fx: 37.3, fy: 41.9, cx: 20.25, cy: 11.5, width: 41, height: 23 };
+        let t = [0.36, -0.48, 0.8, 0.1, 0.8, 0.6, 0.0, -0.2, -0.48, 0.64, 0.6, 0.3, 0.0, 0.0, 0.0, 1.0];
+        for case in 0..60 {
+            let n = 1 + (next() * 700.0) as usize;
+            let pts: Vec<f64> = (0..n * 4)
+                .map(|_| if next() < 0.03 { specials[(next() * 8.0) as usize % 8] } else { (next() * 8.0 - 4.0) * if case % 2 == 0 { 1.0 } else { 3.0 } })
+                .collect();
+            for rounding in [Rounding::Nearest, Rounding::Floor, Rounding::Kitti] {
+                for stride in [3usize, 4] {
+                    let pts = &pts[..(pts.len() / stride) * stride];
+                    let (mut a, mut b) = (ProjectionScratch::default(), ProjectionScratch::default());
+                    let sa = classify_dispatch(pts, stride, &t, &c, rounding, 0.25, &mut a, true);
+                    let sb = classify_dispatch(pts, stride, &t, &c, rounding, 0.25, &mut b, false);
+                    assert_eq!(sa, sb);
+                    let k = sa.n_in_image;
+                    assert_eq!(a.pix[..k], b.pix[..k]);
+                    assert_eq!(a.src[..k], b.src[..k]);
+                    assert!(a.z[..k].iter().zip(&b.z[..k]).all(|(x, y)| x.to_bits() == y.to_bits()));
+                }
+            }
+        }
     }
 
     #[test]

@@ -3,7 +3,9 @@
 //! first; the checks here are the last line of defence and name the argument too.
 
 use fastobstacle_core::near_filter::{self, Shape};
-use fastobstacle_core::projection::{self, Camera, ProjectionOut, ProjectionStats, Rounding};
+use std::cell::RefCell;
+
+use fastobstacle_core::projection::{self, Camera, ProjectionOut, ProjectionScratch, ProjectionStats, Rounding};
 use numpy::{PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -37,6 +39,12 @@ fn stats_dict<'py>(py: Python<'py>, s: &ProjectionStats) -> PyResult<Bound<'py, 
     d.set_item("n_in_image", s.n_in_image)?;
     d.set_item("n_pixels", s.n_pixels)?;
     Ok(d)
+}
+
+thread_local! {
+    // One scratch per thread, reused across calls (the GIL is released but the work stays on this thread):
+    // a stream of frames then allocates nothing after the first. It keeps the largest sizes seen.
+    static SCRATCH: RefCell<ProjectionScratch> = RefCell::new(ProjectionScratch::default());
 }
 
 type Projected<'py> = (Bound<'py, PyArray2<f32>>, Option<Bound<'py, PyArray2<i64>>>, Bound<'py, PyDict>);
@@ -79,7 +87,6 @@ pub fn project_points<'py>(
         None => zeros2::<f32>(py, height, width),
     };
     let index = return_index.then(|| zeros2::<i64>(py, height, width));
-    let mut zbuf = vec![0.0f64; cam.pixels()];
 
     macro_rules! go {
         ($arr:expr) => {{
@@ -90,8 +97,12 @@ pub fn project_points<'py>(
             let d = dw.as_slice_mut().map_err(|_| invalid(py, "out: must be C-contiguous"))?;
             let mut iw = index.as_ref().map(|i| i.readwrite());
             let idx = iw.as_mut().map(|i| i.as_slice_mut().expect("a fresh array is contiguous"));
-            let z = &mut zbuf;
-            run_detached(py, move || projection::project_points(pts, stride, &t, &cam, rounding, min_depth, ProjectionOut { zbuf: z, depth: d, index: idx }))?
+            run_detached(py, move || {
+                SCRATCH.with(|s| {
+                    let mut scratch = s.borrow_mut();
+                    projection::project_points(pts, stride, &t, &cam, rounding, min_depth, &mut scratch, ProjectionOut { depth: d, index: idx })
+                })
+            })?
         }};
     }
     let stats = if let Ok(a) = points.extract::<PyReadonlyArray2<'py, f32>>() {
