@@ -103,8 +103,12 @@ def keep_near_samples(
 
 
 def nearest_fill(sparse: np.ndarray, sample_mask: np.ndarray | None = None) -> np.ndarray:
-    """Every pixel gets the value of its Euclidean-nearest sample (exact EDT, ties: lowest row, then lowest
-    column). Samples keep their value; with no sample at all the result is all zeros."""
+    """Every pixel gets the value of its Euclidean-nearest sample; samples keep their value.
+
+    Exact squared-distance transform in integers (Felzenszwalb–Huttenlocher, in Rust), O(H·W). Among equally
+    near samples the one in the lowest column wins, then the lowest row. With no sample at all the result is
+    all zeros. ``sample_mask`` defaults to ``isfinite(sparse) & (sparse > 0)``; sides up to 2²⁰ pixels.
+    """
     d = _depth(sparse, "sparse")
     m = _mask(sample_mask_of(d) if sample_mask is None else sample_mask, "sample_mask", d.shape)
     return _core.nearest_fill(d, m, 0.0)

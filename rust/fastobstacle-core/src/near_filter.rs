@@ -1,15 +1,17 @@
 //! Where the real samples are: the thesis's "keep a dense value only near a LiDAR sample" filter
-//! (SPEC §5 (c)) and the nearest-sample fill, both O(rows·cols) whatever the radius.
+//! (SPEC §5 (c)) and the nearest-sample fill, all O(rows·cols) whatever the radius, all exact.
 //!
-//! Both start from the same row pass: for every pixel the column distance to the nearest sample in its
-//! own row. Then
-//! - square (Chebyshev) neighbourhood: a pixel is near if some row within `radius` has a sample within
-//!   `radius` columns — a second 1-D distance pass down each column;
-//! - disc (Euclidean, `dr² + dc² ≤ radius²`) neighbourhood and the nearest-sample fill: the exact squared
-//!   Euclidean distance transform of Felzenszwalb & Huttenlocher (lower envelope of parabolas per column),
-//!   in integers except for the envelope's breakpoints.
+//! - Square (Chebyshev) neighbourhood: per-row prefix counts say whether a row has a sample within
+//!   `radius` columns; a sliding column sum over `2·radius + 1` rows finishes the dilation. Every loop
+//!   runs along rows over plain integer arrays, which the compiler vectorises.
+//! - Disc (`dr² + dc² ≤ radius²`), small radius: the disc is the union of `2·radius + 1` horizontal
+//!   spans, so a pixel is near if one of those rows has a sample within that row's span half-width —
+//!   again a prefix-count difference per span.
+//! - Disc, large radius, and the nearest-sample fill: the exact squared Euclidean distance transform of
+//!   Felzenszwalb & Huttenlocher — a vertical pass (nearest sample row in each column), then per row the
+//!   lower envelope of parabolas over the columns, all in integers.
 //!
-//! Results are exact: equal to a binary dilation of the sample mask with the `(2r+1)²` square or the disc
+//! The masks equal a binary dilation of the sample mask with the `(2r+1)²` square or the disc
 //! `{dr² + dc² ≤ r²}` as structuring element.
 
 use crate::error::{check_len, Error, Result};
@@ -26,106 +28,241 @@ pub enum Shape {
 /// Largest radius accepted; far beyond any image, small enough that `radius²` can't overflow.
 pub const MAX_RADIUS: usize = 1 << 20;
 
-const FAR: u32 = u32::MAX;
+/// Disc radii up to this use the span union ((2r+1) prefix differences per pixel); larger ones the
+/// distance transform (a constant ~10 operations per pixel).
+const SPAN_MAX_RADIUS: usize = 12;
 
-/// Row pass: `dist[r·cols + c]` = column distance to the nearest sample in row `r` (FAR if none), and, if
-/// `nearest` is given, that sample's column (the left one when two are equally far).
-fn row_distances(mask: &[u8], rows: usize, cols: usize, dist: &mut [u32], mut nearest: Option<&mut [u32]>) {
-    for r in 0..rows {
-        let m = &mask[r * cols..(r + 1) * cols];
-        let d = &mut dist[r * cols..(r + 1) * cols];
-        // Left to right: distance to the last sample at or before c.
-        let mut last: Option<usize> = None;
-        for c in 0..cols {
-            if m[c] != 0 {
-                last = Some(c);
-            }
-            d[c] = last.map_or(FAR, |l| (c - l) as u32);
+const FAR: u32 = u32::MAX;
+const NONE: u64 = u64::MAX;
+
+/// Per-row prefix counts with `pad` entries of clamping on both sides:
+/// `q[j] = #samples in columns < j − pad` (clamped to `[0, cols]`), `j ∈ 0..cols + 2·pad + 1`. Then the
+/// samples in columns `[c − h, c + h]` (h ≤ pad) number `q[c + h + 1 + pad] − q[c − h + pad]`.
+fn padded_prefix(m: &[u8], pad: usize, q: &mut [u32]) {
+    let cols = m.len();
+    debug_assert_eq!(q.len(), cols + 2 * pad + 1);
+    q[..=pad].fill(0);
+    let mut acc = 0u32;
+    for (c, &v) in m.iter().enumerate() {
+        acc += (v != 0) as u32;
+        q[pad + c + 1] = acc;
+    }
+    q[pad + cols + 1..].fill(acc);
+}
+
+/// Square dilation: `out[p] = 1` iff a sample lies within Chebyshev distance `r`.
+fn square_mask(mask: &[u8], rows: usize, cols: usize, r: usize, out: &mut [u8]) {
+    // Pass 1: row_near[row][c] = a sample in this row within r columns.
+    let mut row_near = vec![0u8; rows * cols];
+    let mut q = vec![0u32; cols + 2 * r + 1];
+    for (m, rn) in mask.chunks_exact(cols).zip(row_near.chunks_exact_mut(cols)) {
+        padded_prefix(m, r, &mut q);
+        let (hi, lo) = (&q[2 * r + 1..2 * r + 1 + cols], &q[..cols]);
+        for ((o, &a), &b) in rn.iter_mut().zip(hi).zip(lo) {
+            *o = (a != b) as u8;
         }
-        let mut nc = nearest.as_deref_mut().map(|n| &mut n[r * cols..(r + 1) * cols]);
-        if let Some(n) = nc.as_deref_mut() {
-            for c in 0..cols {
-                n[c] = if d[c] == FAR { FAR } else { c as u32 - d[c] };
-            }
+    }
+    // Pass 2: a sliding sum down the columns over rows [row − r, row + r].
+    let mut sum = vec![0u32; cols];
+    let add = |sum: &mut [u32], row: &[u8]| sum.iter_mut().zip(row).for_each(|(s, &v)| *s += v as u32);
+    let sub = |sum: &mut [u32], row: &[u8]| sum.iter_mut().zip(row).for_each(|(s, &v)| *s -= v as u32);
+    for row in 0..rows.min(r) {
+        add(&mut sum, &row_near[row * cols..(row + 1) * cols]);
+    }
+    for row in 0..rows {
+        if row + r < rows {
+            add(&mut sum, &row_near[(row + r) * cols..(row + r + 1) * cols]);
         }
-        // Right to left: a sample after c replaces only if strictly closer, so ties keep the left sample.
-        let mut next: Option<usize> = None;
-        for c in (0..cols).rev() {
-            if m[c] != 0 {
-                next = Some(c);
-            }
-            if let Some(nx) = next {
-                let dd = (nx - c) as u32;
-                if dd < d[c] {
-                    d[c] = dd;
-                    if let Some(n) = nc.as_deref_mut() {
-                        n[c] = nx as u32;
-                    }
-                }
+        if row > r {
+            sub(&mut sum, &row_near[(row - r - 1) * cols..(row - r) * cols]);
+        }
+        for (o, &s) in out[row * cols..(row + 1) * cols].iter_mut().zip(&sum) {
+            *o = (s != 0) as u8;
+        }
+    }
+}
+
+/// The largest `h` with `h² ≤ n` (exact integer square root).
+fn isqrt(n: u64) -> u64 {
+    let mut h = (n as f64).sqrt() as u64;
+    while h * h > n {
+        h -= 1;
+    }
+    while (h + 1) * (h + 1) <= n {
+        h += 1;
+    }
+    h
+}
+
+/// Disc dilation as a union of horizontal spans: row offset `dr` contributes half-width `⌊√(r² − dr²)⌋`.
+fn disc_mask_spans(mask: &[u8], rows: usize, cols: usize, r: usize, out: &mut [u8]) {
+    let w = cols + 2 * r + 1;
+    let mut q = vec![0u32; rows * w];
+    for (m, qq) in mask.chunks_exact(cols).zip(q.chunks_exact_mut(w)) {
+        padded_prefix(m, r, qq);
+    }
+    let r2 = (r * r) as u64;
+    let half: Vec<usize> = (0..=r).map(|dr| isqrt(r2 - (dr * dr) as u64) as usize).collect();
+    for row in 0..rows {
+        let o = &mut out[row * cols..(row + 1) * cols];
+        o.fill(0);
+        let lo_row = row.saturating_sub(r);
+        let hi_row = (row + r).min(rows - 1);
+        for src in lo_row..=hi_row {
+            let h = half[src.abs_diff(row)];
+            let qq = &q[src * w..(src + 1) * w];
+            let (hi, lo) = (&qq[h + 1 + r..h + 1 + r + cols], &qq[r - h..r - h + cols]);
+            for ((o, &a), &b) in o.iter_mut().zip(hi).zip(lo) {
+                *o |= (a != b) as u8;
             }
         }
     }
 }
 
-/// One column of the squared Euclidean distance transform: `f[i]` = squared distance already known at
-/// row `i` (None = no sample in reach). Writes `d[i] = min_j (i − j)² + f[j]` and the minimising `j`
-/// (the smaller `j` on ties) into `arg`. Returns false if no row holds a sample.
+/// Vertical pass: `near_row[r·cols + c]` = the row of the sample nearest to `(r, c)` in column `c` (the
+/// upper one on ties), FAR if the column has none. Row sweeps, so memory is read in order.
+fn vertical_nearest(mask: &[u8], rows: usize, cols: usize, near_row: &mut [u32]) {
+    let mut last = vec![FAR; cols];
+    for r in 0..rows {
+        let m = &mask[r * cols..(r + 1) * cols];
+        let o = &mut near_row[r * cols..(r + 1) * cols];
+        for ((l, &v), o) in last.iter_mut().zip(m).zip(o.iter_mut()) {
+            if v != 0 {
+                *l = r as u32;
+            }
+            *o = *l;
+        }
+    }
+    let mut next = vec![FAR; cols];
+    for r in (0..rows).rev() {
+        let m = &mask[r * cols..(r + 1) * cols];
+        let o = &mut near_row[r * cols..(r + 1) * cols];
+        for ((n, &v), o) in next.iter_mut().zip(m).zip(o.iter_mut()) {
+            if v != 0 {
+                *n = r as u32;
+            }
+            // The sample below replaces the one above only if strictly nearer.
+            let r32 = r as u32;
+            if *n != FAR && (*o == FAR || *n - r32 < r32 - *o) {
+                *o = *n;
+            }
+        }
+    }
+}
+
+/// Lower envelope of the parabolas `(i − j)² + f[j]` over the sites `j` with `f[j] != NONE`
+/// (Felzenszwalb & Huttenlocher). Writes `d[i] = min_j (i − j)² + f[j]` and the minimising `j` (the
+/// smallest on ties) into `arg`. Returns false if there is no site.
+///
+/// The breakpoints are kept as fractions `num / den` (den > 0) and compared by cross-multiplication, so
+/// the whole transform is integer arithmetic: exact, and free of the division in the textbook version's
+/// inner loop. With sides ≤ [`MAX_EDT_SIDE`] every product stays below 2⁶³.
 struct Envelope {
     v: Vec<usize>,
-    z: Vec<f64>,
+    num: Vec<i64>,
+    den: Vec<i64>,
 }
+
+/// Largest image side the distance transform accepts (see [`Envelope`]).
+pub const MAX_EDT_SIDE: usize = 1 << 20;
 
 impl Envelope {
     fn new(n: usize) -> Self {
-        Envelope { v: Vec::with_capacity(n), z: Vec::with_capacity(n + 1) }
+        Envelope { v: Vec::with_capacity(n), num: Vec::with_capacity(n), den: Vec::with_capacity(n) }
     }
 
-    fn run(&mut self, f: &[Option<u64>], d: &mut [u64], arg: &mut [usize]) -> bool {
-        let (v, z) = (&mut self.v, &mut self.z);
+    fn run(&mut self, f: &[u64], d: &mut [u64], arg: &mut [u32]) -> bool {
+        let Envelope { v, num, den } = self;
         v.clear();
-        z.clear();
-        let key = |q: usize, fq: u64| fq as f64 + (q as f64) * (q as f64);
-        for (q, fq) in f.iter().enumerate() {
-            let Some(fq) = *fq else { continue };
-            let mut s;
-            loop {
-                match v.last() {
-                    None => {
-                        s = f64::NEG_INFINITY;
-                        break;
-                    }
-                    Some(&p) => {
-                        let fp = f[p].expect("envelope sites hold samples");
-                        // Where the parabolas of p and q cross. Integers up to ~2⁴⁰ are exact in f64, and a
-                        // crossing differs from an integer row by at least 1/(2·rows), far above rounding.
-                        s = (key(q, fq) - key(p, fp)) / (2.0 * (q as f64 - p as f64));
-                        if s <= *z.last().expect("z has one entry per site") {
-                            v.pop();
-                            z.pop();
-                        } else {
-                            break;
-                        }
-                    }
+        num.clear();
+        den.clear();
+        let key = |q: usize, fq: u64| fq as i64 + (q * q) as i64;
+        for (q, &fq) in f.iter().enumerate() {
+            if fq == NONE {
+                continue;
+            }
+            let kq = key(q, fq);
+            // den = 0 stands for the first site's breakpoint, −∞.
+            let (mut sn, mut sd) = (-1i64, 0i64);
+            while let Some(&p) = v.last() {
+                // The parabolas of p and q cross at (kq − kp) / (2(q − p)); if that is not right of p's own
+                // breakpoint, p is nowhere lowest and leaves the envelope.
+                sn = kq - key(p, f[p]);
+                sd = 2 * (q - p) as i64;
+                let (zn, zd) = (*num.last().expect("one per site"), *den.last().expect("one per site"));
+                if zd != 0 && sn * zd <= zn * sd {
+                    v.pop();
+                    num.pop();
+                    den.pop();
+                    (sn, sd) = (-1, 0);
+                } else {
+                    break;
                 }
             }
             v.push(q);
-            z.push(s);
+            num.push(sn);
+            den.push(sd);
         }
         if v.is_empty() {
             return false;
         }
         let mut k = 0;
         for i in 0..f.len() {
-            while k + 1 < v.len() && z[k + 1] < i as f64 {
+            // Move to the next parabola once its breakpoint lies strictly left of i (ties stay on the lower j).
+            while k + 1 < v.len() && num[k + 1] < i as i64 * den[k + 1] {
                 k += 1;
             }
             let j = v[k];
-            let dr = i.abs_diff(j) as u64;
-            d[i] = dr * dr + f[j].expect("envelope sites hold samples");
-            arg[i] = j;
+            let dc = i.abs_diff(j) as u64;
+            d[i] = dc * dc + f[j];
+            arg[i] = j as u32;
         }
         true
     }
+}
+
+fn check_edt_size(rows: usize, cols: usize) -> Result<()> {
+    if rows > MAX_EDT_SIDE || cols > MAX_EDT_SIDE {
+        return Err(Error::invalid("sample_mask", format!("sides up to {MAX_EDT_SIDE} pixels are supported, got {rows}×{cols}")));
+    }
+    Ok(())
+}
+
+/// Squared Euclidean distance transform by rows: for each row, `per_row(row, d, arg)` receives the squared
+/// distance to the nearest sample and the column of that sample (its row is `near_row[row·cols + arg]`).
+/// `cap`: vertical distances above it are treated as no sample (keeps envelopes short for the disc test).
+fn edt_rows(mask: &[u8], rows: usize, cols: usize, cap: u64, near_row: &mut [u32], mut per_row: impl FnMut(usize, Option<(&[u64], &[u32])>)) {
+    vertical_nearest(mask, rows, cols, near_row);
+    let mut env = Envelope::new(cols);
+    let (mut f, mut d, mut arg) = (vec![NONE; cols], vec![0u64; cols], vec![0u32; cols]);
+    for r in 0..rows {
+        let nr = &near_row[r * cols..(r + 1) * cols];
+        for (fv, &n) in f.iter_mut().zip(nr) {
+            *fv = if n == FAR {
+                NONE
+            } else {
+                let dv = (n as u64).abs_diff(r as u64);
+                if dv > cap { NONE } else { dv * dv }
+            };
+        }
+        if env.run(&f, &mut d, &mut arg) {
+            per_row(r, Some((&d, &arg)));
+        } else {
+            per_row(r, None);
+        }
+    }
+}
+
+fn disc_mask_edt(mask: &[u8], rows: usize, cols: usize, r: usize, out: &mut [u8]) {
+    let r2 = (r as u64) * (r as u64);
+    let mut near_row = vec![0u32; rows * cols];
+    edt_rows(mask, rows, cols, r as u64, &mut near_row, |row, res| {
+        let o = &mut out[row * cols..(row + 1) * cols];
+        match res {
+            Some((d, _)) => o.iter_mut().zip(d).for_each(|(o, &d)| *o = (d <= r2) as u8),
+            None => o.fill(0),
+        }
+    });
 }
 
 fn check(name: &'static str, len: usize, rows: usize, cols: usize) -> Result<()> {
@@ -134,6 +271,10 @@ fn check(name: &'static str, len: usize, rows: usize, cols: usize) -> Result<()>
 
 /// `out[p] = 1` where a sample (non-zero `mask`) lies within `radius` of pixel `p` in the given shape, else 0.
 pub fn near_samples_mask(mask: &[u8], rows: usize, cols: usize, radius: usize, shape: Shape, out: &mut [u8]) -> Result<()> {
+    near_samples_mask_with(mask, rows, cols, radius, shape, out, SPAN_MAX_RADIUS)
+}
+
+fn near_samples_mask_with(mask: &[u8], rows: usize, cols: usize, radius: usize, shape: Shape, out: &mut [u8], span_max: usize) -> Result<()> {
     check("sample_mask", mask.len(), rows, cols)?;
     check("out", out.len(), rows, cols)?;
     if radius > MAX_RADIUS {
@@ -142,60 +283,14 @@ pub fn near_samples_mask(mask: &[u8], rows: usize, cols: usize, radius: usize, s
     if rows == 0 || cols == 0 {
         return Ok(());
     }
-    let mut dist = vec![0u32; rows * cols];
-    row_distances(mask, rows, cols, &mut dist, None);
-    let r32 = radius as u32;
+    // Beyond the image size a larger radius changes nothing; capping keeps the padded buffers small.
+    let radius = radius.min(rows + cols);
     match shape {
-        Shape::Square => {
-            // Rows whose pixel has a sample within `radius` columns; then the same 1-D distance down the
-            // columns, top-down and bottom-up, one row at a time so memory is read in order.
-            let mut up = vec![FAR; cols];
-            for (r, o) in out.chunks_exact_mut(cols).enumerate() {
-                let d = &dist[r * cols..(r + 1) * cols];
-                for c in 0..cols {
-                    if d[c] <= r32 {
-                        up[c] = r as u32;
-                    }
-                    o[c] = (up[c] != FAR && r as u32 - up[c] <= r32) as u8;
-                }
-            }
-            let mut down = vec![FAR; cols];
-            for r in (0..rows).rev() {
-                let d = &dist[r * cols..(r + 1) * cols];
-                let o = &mut out[r * cols..(r + 1) * cols];
-                for c in 0..cols {
-                    if d[c] <= r32 {
-                        down[c] = r as u32;
-                    }
-                    if down[c] != FAR && down[c] - r as u32 <= r32 {
-                        o[c] = 1;
-                    }
-                }
-            }
-        }
+        Shape::Square => square_mask(mask, rows, cols, radius, out),
+        Shape::Disc if radius <= span_max => disc_mask_spans(mask, rows, cols, radius, out),
         Shape::Disc => {
-            let r2 = (radius as u64) * (radius as u64);
-            let mut env = Envelope::new(rows);
-            let mut f = vec![None; rows];
-            let mut d = vec![0u64; rows];
-            let mut arg = vec![0usize; rows];
-            for c in 0..cols {
-                for r in 0..rows {
-                    let h = dist[r * cols + c];
-                    // Beyond `radius` columns a row can't reach any pixel of the disc; leaving it out keeps
-                    // the envelope short.
-                    f[r] = (h <= r32).then(|| (h as u64) * (h as u64));
-                }
-                if env.run(&f, &mut d, &mut arg) {
-                    for r in 0..rows {
-                        out[r * cols + c] = (d[r] <= r2) as u8;
-                    }
-                } else {
-                    for r in 0..rows {
-                        out[r * cols + c] = 0;
-                    }
-                }
-            }
+            check_edt_size(rows, cols)?;
+            disc_mask_edt(mask, rows, cols, radius, out)
         }
     }
     Ok(())
@@ -226,8 +321,8 @@ pub fn keep_near_samples<T: Copy>(
 }
 
 /// Nearest-sample fill: every pixel gets the value of a sample (non-zero `mask`) at the smallest Euclidean
-/// distance; samples keep their own value. Among equally near samples the one in the lowest row wins, then
-/// the lowest column. With no sample at all, `out` is set to `empty`. Returns whether any sample exists.
+/// distance; samples keep their own value. Among equally near samples the one in the lowest column wins,
+/// then the lowest row. With no sample at all, `out` is set to `empty`. Returns whether any sample exists.
 pub fn nearest_sample_fill<T: Copy>(values: &[T], mask: &[u8], rows: usize, cols: usize, empty: T, out: &mut [T]) -> Result<bool> {
     check("sparse", values.len(), rows, cols)?;
     check("sample_mask", mask.len(), rows, cols)?;
@@ -235,30 +330,26 @@ pub fn nearest_sample_fill<T: Copy>(values: &[T], mask: &[u8], rows: usize, cols
     if rows == 0 || cols == 0 {
         return Ok(false);
     }
-    let n = rows * cols;
-    let (mut dist, mut col_of) = (vec![0u32; n], vec![0u32; n]);
-    row_distances(mask, rows, cols, &mut dist, Some(&mut col_of));
-    let mut env = Envelope::new(rows);
-    let mut f = vec![None; rows];
-    let mut d = vec![0u64; rows];
-    let mut arg = vec![0usize; rows];
+    check_edt_size(rows, cols)?;
+    let mut near_row = vec![0u32; rows * cols];
     let mut any = false;
-    for c in 0..cols {
-        for r in 0..rows {
-            let h = dist[r * cols + c];
-            f[r] = (h != FAR).then(|| (h as u64) * (h as u64));
+    vertical_nearest(mask, rows, cols, &mut near_row);
+    let mut env = Envelope::new(cols);
+    let (mut f, mut d, mut arg) = (vec![NONE; cols], vec![0u64; cols], vec![0u32; cols]);
+    for r in 0..rows {
+        let nr = &near_row[r * cols..(r + 1) * cols];
+        for (fv, &n) in f.iter_mut().zip(nr) {
+            *fv = if n == FAR { NONE } else { let dv = (n as u64).abs_diff(r as u64); dv * dv };
         }
+        let o = &mut out[r * cols..(r + 1) * cols];
         if !env.run(&f, &mut d, &mut arg) {
-            for r in 0..rows {
-                out[r * cols + c] = empty;
-            }
+            o.fill(empty);
             continue;
         }
         any = true;
-        for r in 0..rows {
-            let sr = arg[r];
-            let sc = col_of[sr * cols + c] as usize;
-            out[r * cols + c] = values[sr * cols + sc];
+        for (o, &c) in o.iter_mut().zip(&arg) {
+            let c = c as usize;
+            *o = values[nr[c] as usize * cols + c];
         }
     }
     Ok(any)
@@ -308,9 +399,16 @@ mod tests {
             let mask: Vec<u8> = (0..rows * cols).map(|_| (lcg(&mut seed) % 100 < density) as u8).collect();
             let radius = (lcg(&mut seed) % 8) as usize;
             for shape in [Shape::Square, Shape::Disc] {
+                let want = brute(&mask, rows, cols, radius, shape);
                 let mut out = vec![9u8; rows * cols];
                 near_samples_mask(&mask, rows, cols, radius, shape, &mut out).unwrap();
-                assert_eq!(out, brute(&mask, rows, cols, radius, shape), "case {case} {shape:?} r={radius} {rows}x{cols}");
+                assert_eq!(out, want, "case {case} {shape:?} r={radius} {rows}x{cols}");
+                if shape == Shape::Disc {
+                    // The distance-transform path, which large radii take, on the same small cases.
+                    let mut out = vec![9u8; rows * cols];
+                    near_samples_mask_with(&mask, rows, cols, radius, shape, &mut out, 0).unwrap();
+                    assert_eq!(out, want, "EDT path, case {case} r={radius} {rows}x{cols}");
+                }
             }
         }
     }

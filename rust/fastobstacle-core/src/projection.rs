@@ -135,7 +135,7 @@ pub fn validate_transform(t: &[f64; 16]) -> Result<()> {
     let scale = (0..3).flat_map(|r| (0..3).map(move |c| (r, c))).map(|(r, c)| a(r, c).abs()).fold(0.0f64, f64::max);
     // Relative test: a rotation has |det| = 1; a 3×3 block whose determinant vanishes next to the cube of its
     // largest entry maps space onto a plane or a line, which no sensor-to-camera chain does.
-    if !(det.abs() > 1e-12 * scale * scale * scale) {
+    if det.is_nan() || det.abs() <= 1e-12 * scale * scale * scale {
         return Err(Error::invalid("T_cam_from_points", format!("is singular (det of the 3×3 block = {det:e})")));
     }
     Ok(())
