@@ -1,6 +1,7 @@
 """LiDAR projection: fastobstacle (Rust) against NumPy, measured in one process, printed as a markdown table.
 
-    python benches/bench_projection.py [--quick] [--repeats N]
+    python benches/bench_projection.py            # full run
+    python benches/bench_projection.py --quick    # fewer repeats
 
 Clouds are synthetic 64-ring scans around the sensor (so, as with a real velodyne, only the points in the
 camera's field of view land in the image). Cameras: KITTI's camera 2 (1242×375, its calibration) and a
@@ -8,21 +9,34 @@ camera's field of view land in the image). Cameras: KITTI's camera 2 (1242×375,
 
 - "NumPy ref": the exact reference (elementwise float64 transform, ``np.minimum.at`` z-buffer) that
   ``fastobstacle.project_points`` equals bit for bit — the issue's target is ≥ 3× this;
-- "NumPy fast": the quickest NumPy formulation I know (matmul transform, sort far→near, fancy-index
-  assignment so the nearest write lands last); same pixels, ties may differ.
+- "NumPy argsort + assign": the quickest NumPy formulation I know (matmul transform, sort far→near,
+  fancy-index assignment so the nearest write lands last);
+- with ``return_index``: the reference with its winner-index bookkeeping.
 
-Every timing is a median of ``repeats`` runs after one warm-up; results are checked equal before timing.
+Also the near-sample filter against ``scipy.ndimage.binary_dilation`` and the nearest fill against
+``scipy.ndimage.distance_transform_edt`` (``--no-filters`` skips them). Every timing is a median after a
+warm-up; results are checked equal before anything is timed. "new array" rows allocate the output per
+call as NumPy must; on this VM a fresh multi-megabyte buffer costs milliseconds of page faults, which is
+what ``out=`` avoids.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import platform
+import statistics
 import time
+from pathlib import Path
 
-import numpy as np
+# One BLAS thread: the baseline's 3×3 matmul gains nothing from threads, and on a busy machine idle-spinning
+# BLAS threads made it 50× slower here. Set before NumPy loads BLAS.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
-import fastobstacle as fo
+import numpy as np  # noqa: E402
+
+import fastobstacle as fo  # noqa: E402
 
 
 def scan(n: int, seed: int = 0) -> np.ndarray:
@@ -56,7 +70,7 @@ def square_camera():
 
 
 def numpy_ref(pts, T, cam):
-    return fo.project_points_numpy(pts, T, cam)[0]
+    return fo.project_points_numpy(pts, T, cam)
 
 
 def numpy_ref_depth_only(pts, T, cam):
@@ -93,48 +107,84 @@ def numpy_fast(pts, T, cam):
     return out.reshape(cam.shape)
 
 
-def median_ms(fn, repeats: int) -> float:
-    fn()
-    ts = []
-    for _ in range(repeats):
+def median_ms(fn, repeats: int, min_time: float = 0.0) -> float:
+    fn()  # warm up
+    times = []
+    t_end = time.perf_counter() + min_time
+    while len(times) < repeats or time.perf_counter() < t_end:
         t0 = time.perf_counter()
         fn()
-        ts.append(time.perf_counter() - t0)
-    return float(np.median(ts)) * 1e3
+        times.append((time.perf_counter() - t0) * 1e3)
+    return statistics.median(times)
+
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return (f"{cpu}, {os.cpu_count()} logical CPUs, Python {platform.python_version()}, NumPy {np.__version__}, "
+            f"fastobstacle {fo.__version__}")
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="few repeats (a smoke run)")
-    ap.add_argument("--repeats", type=int, default=None)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer repeats")
+    ap.add_argument("--no-filters", action="store_true", help="projection rows only")
     args = ap.parse_args(argv)
-    repeats = args.repeats or (5 if args.quick else 40)
+    reps_fast, reps_slow = (20, 5) if args.quick else (200, 30)
 
-    rows = []
+    print(f"Machine: {machine()}\n")
+    print("| kernel | input | reference | reference ms | fastobstacle ms | speed-up |")
+    print("|---|---|---|---:|---:|---:|")
+
+    def row(kernel, inp, ref_name, t_ref, t_ours):
+        print(f"| {kernel} | {inp} | {ref_name} | {t_ref:.3f} | {t_ours:.3f} | {t_ref / t_ours:.1f}× |")
+
     for cam_name, (cam, T) in (("1242×375 (KITTI cam 2)", kitti_camera()), ("640×640 (90° FOV)", square_camera())):
         for n in (30_000, 120_000):
             pts = scan(n, seed=n)
             out = np.empty(cam.shape, np.float32)
             fast = fo.project_points(pts, T, cam)
-            ref = numpy_ref(pts, T, cam)
-            assert np.array_equal(fast, ref), "fastobstacle differs from the NumPy reference"
+            res = fo.project_points(pts, T, cam, return_index=True)
+            ref_d, ref_i = numpy_ref(pts, T, cam)
+            # Equal before timed: depth bit for bit, winners index for index.
+            assert np.array_equal(fast, ref_d) and np.array_equal(res.index, ref_i)
             assert np.array_equal(fast, numpy_ref_depth_only(pts, T, cam))
-            assert np.array_equal(fast > 0, numpy_fast(pts, T, cam) > 0)
-            t_fo = median_ms(lambda: fo.project_points(pts, T, cam, out=out), repeats)
-            t_fo_idx = median_ms(lambda: fo.project_points(pts, T, cam, return_index=True), repeats)
-            t_ref = median_ms(lambda: numpy_ref_depth_only(pts, T, cam), repeats)
-            t_ref_idx = median_ms(lambda: numpy_ref(pts, T, cam), repeats)
-            t_np = median_ms(lambda: numpy_fast(pts, T, cam), repeats)
-            rows.append((cam_name, n, int((fast > 0).sum()), t_fo, t_fo_idx, t_ref, t_ref_idx, t_np))
+            assert np.array_equal(fast, numpy_fast(pts, T, cam))
+            inp = f"{n // 1000}k pts → {cam_name}, {int((fast > 0).sum()):,} px filled"
+            t_ours = median_ms(lambda: fo.project_points(pts, T, cam, out=out), reps_fast, 0.2)
+            t_new = median_ms(lambda: fo.project_points(pts, T, cam), reps_fast, 0.2)
+            t_ref = median_ms(lambda: numpy_ref_depth_only(pts, T, cam), reps_slow)
+            row("project_points, out= reused", inp, "NumPy np.minimum.at", t_ref, t_ours)
+            row("project_points, new array", inp, "NumPy np.minimum.at", t_ref, t_new)
+            row("project_points, new array", inp, "NumPy argsort + assign", median_ms(lambda: numpy_fast(pts, T, cam), reps_slow), t_new)
+            t_idx = median_ms(lambda: fo.project_points(pts, T, cam, return_index=True), reps_fast, 0.2)
+            row("project_points, return_index", inp, "NumPy np.minimum.at + index", median_ms(lambda: numpy_ref(pts, T, cam), reps_slow), t_idx)
 
-    print(f"LiDAR projection, median of {repeats} runs; {platform.processor() or platform.machine()}, "
-          f"NumPy {np.__version__}, fastobstacle {fo.__version__}\n")
-    print("| camera | points | pixels filled | fastobstacle ms | NumPy ref ms | ratio | fastobstacle +index ms "
-          "| NumPy ref +index ms | ratio | NumPy fast ms | ratio |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
-    for cam_name, n, filled, t_fo, t_fo_idx, t_ref, t_ref_idx, t_np in rows:
-        print(f"| {cam_name} | {n:,} | {filled:,} | {t_fo:.3f} | {t_ref:.3f} | {t_ref / t_fo:.1f}× | {t_fo_idx:.3f} | "
-              f"{t_ref_idx:.3f} | {t_ref_idx / t_fo_idx:.1f}× | {t_np:.3f} | {t_np / t_fo:.1f}× |")
+    if not args.no_filters:
+        from scipy import ndimage
+
+        rng = np.random.default_rng(1)
+        for shape in ((375, 1242), (640, 640)):
+            mask = rng.random(shape) < 0.05
+            dense = rng.uniform(1, 80, shape).astype(np.float32)
+            sparse = np.where(mask, dense, 0).astype(np.float32)
+            inp = f"{shape[1]}×{shape[0]}, 5 % samples"
+            for sh in ("square", "disc"):
+                d = np.arange(-3, 4)
+                st = np.ones((7, 7), bool) if sh == "square" else (d[:, None] ** 2 + d[None, :] ** 2) <= 9
+                ref = lambda: np.where(ndimage.binary_dilation(mask, st), dense, np.float32(-1))  # noqa: E731
+                assert np.array_equal(ref(), fo.keep_near_samples(dense, mask, 3, shape=sh))
+                row(f"keep_near_samples r=3 {sh}", inp, "scipy binary_dilation + where", median_ms(ref, reps_slow),
+                    median_ms(lambda: fo.keep_near_samples(dense, mask, 3, shape=sh), reps_fast, 0.2))
+            idx = lambda: sparse[tuple(ndimage.distance_transform_edt(~mask, return_distances=False, return_indices=True))]  # noqa: E731
+            row("nearest_fill", inp, "scipy distance_transform_edt", median_ms(idx, reps_slow),
+                median_ms(lambda: fo.nearest_fill(sparse), reps_fast, 0.2))
     return 0
 
 

@@ -247,6 +247,8 @@ def test_bad_input():
         fo.Pinhole.from_fov(180, 4, 4)
     with pytest.raises(fo.InvalidInputError):
         fo._core.project_points(pts, np.eye(4), (10.0, 10.0, 2.0, 2.0, 0, 4))
+    with pytest.raises(fo.InvalidInputError, match="too large"):
+        fo.project_points(pts, np.eye(4), fo.Pinhole(10.0, 10.0, 2.0, 2.0, 100_000, 100_000))
 
 
 def test_pinhole_constructors_and_compose():

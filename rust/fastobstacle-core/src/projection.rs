@@ -63,8 +63,9 @@ impl Camera {
         if self.width == 0 || self.height == 0 {
             return Err(Error::invalid("camera", format!("width and height must be ≥ 1, got {}×{}", self.width, self.height)));
         }
-        if self.width.checked_mul(self.height).is_none() || self.width > (1 << 30) || self.height > (1 << 30) {
-            return Err(Error::invalid("camera", format!("{}×{} pixels is too large", self.width, self.height)));
+        // Pixel indices are kept as u32 in the kernel.
+        if !matches!(self.width.checked_mul(self.height), Some(n) if n <= u32::MAX as usize) {
+            return Err(Error::invalid("camera", format!("{}×{} pixels is too large (at most 2³² − 1 pixels)", self.width, self.height)));
         }
         for (name, v) in [("fx", self.fx), ("fy", self.fy)] {
             if !(v.is_finite() && v > 0.0) {
@@ -189,9 +190,9 @@ pub fn project_points<T: Coord>(
     }
     let npix = camera.pixels();
     let n = points.len() / stride;
-    // Compacted pixel and point indices are u32: 4 G pixels or points per call is far beyond any sensor.
-    if npix > u32::MAX as usize || n > u32::MAX as usize {
-        return Err(Error::invalid("points", format!("at most {} points and pixels per call, got {n} points, {npix} pixels", u32::MAX)));
+    // Compacted point indices are u32: 4 G points per call is far beyond any sensor.
+    if n > u32::MAX as usize {
+        return Err(Error::invalid("points", format!("at most {} points per call, got {n}", u32::MAX)));
     }
     let ProjectionOut { depth, index } = out;
     if depth.len() != npix {
