@@ -414,6 +414,7 @@ mod tests {
     }
 
     #[test]
+    #[allow(clippy::needless_range_loop)] // p is a pixel index used for its coordinates too
     fn nearest_fill_picks_a_nearest_sample() {
         let mut seed = 11u64;
         for _ in 0..200 {
