@@ -120,32 +120,33 @@ fn disc_mask_spans(mask: &[u8], rows: usize, cols: usize, r: usize, out: &mut [u
 }
 
 /// Vertical pass: `near_row[r·cols + c]` = the row of the sample nearest to `(r, c)` in column `c` (the
-/// upper one on ties), FAR if the column has none. Row sweeps, so memory is read in order.
+/// upper one on ties), FAR if the column has none. Row sweeps, so memory is read in order, and selects
+/// instead of branches, so the sweeps vectorise: "no sample yet" is a row index far outside the image.
 fn vertical_nearest(mask: &[u8], rows: usize, cols: usize, near_row: &mut [u32]) {
-    let mut last = vec![FAR; cols];
+    // Sides are ≤ MAX_EDT_SIDE = 2²⁰, so ±2²⁴ is beyond any real distance and i32 differences can't overflow.
+    const ABSENT: i32 = 1 << 24;
+    let mut last = vec![-ABSENT; cols];
+    let mut up = vec![0i32; rows * cols];
     for r in 0..rows {
         let m = &mask[r * cols..(r + 1) * cols];
-        let o = &mut near_row[r * cols..(r + 1) * cols];
+        let o = &mut up[r * cols..(r + 1) * cols];
         for ((l, &v), o) in last.iter_mut().zip(m).zip(o.iter_mut()) {
-            if v != 0 {
-                *l = r as u32;
-            }
+            *l = if v != 0 { r as i32 } else { *l };
             *o = *l;
         }
     }
-    let mut next = vec![FAR; cols];
+    let mut next = vec![ABSENT + rows as i32; cols];
     for r in (0..rows).rev() {
+        let ri = r as i32;
         let m = &mask[r * cols..(r + 1) * cols];
+        let u = &up[r * cols..(r + 1) * cols];
         let o = &mut near_row[r * cols..(r + 1) * cols];
-        for ((n, &v), o) in next.iter_mut().zip(m).zip(o.iter_mut()) {
-            if v != 0 {
-                *n = r as u32;
-            }
-            // The sample below replaces the one above only if strictly nearer.
-            let r32 = r as u32;
-            if *n != FAR && (*o == FAR || *n - r32 < r32 - *o) {
-                *o = *n;
-            }
+        for (((n, &v), &a), o) in next.iter_mut().zip(m).zip(u).zip(o.iter_mut()) {
+            *n = if v != 0 { ri } else { *n };
+            // The sample below wins only if strictly nearer; neither near means the column is empty.
+            let best = if *n - ri < ri - a { *n } else { a };
+            let none = (ri - a >= ABSENT) & (*n - ri >= ABSENT);
+            *o = if none { FAR } else { best as u32 };
         }
     }
 }
@@ -159,6 +160,7 @@ fn vertical_nearest(mask: &[u8], rows: usize, cols: usize, near_row: &mut [u32])
 /// inner loop. With sides ≤ [`MAX_EDT_SIDE`] every product stays below 2⁶³.
 struct Envelope {
     v: Vec<usize>,
+    key: Vec<i64>,
     num: Vec<i64>,
     den: Vec<i64>,
 }
@@ -168,48 +170,52 @@ pub const MAX_EDT_SIDE: usize = 1 << 20;
 
 impl Envelope {
     fn new(n: usize) -> Self {
-        Envelope { v: Vec::with_capacity(n), num: Vec::with_capacity(n), den: Vec::with_capacity(n) }
+        Envelope { v: vec![0; n], key: vec![0; n], num: vec![0; n], den: vec![0; n] }
     }
 
     fn run(&mut self, f: &[u64], d: &mut [u64], arg: &mut [u32]) -> bool {
-        let Envelope { v, num, den } = self;
-        v.clear();
-        num.clear();
-        den.clear();
-        let key = |q: usize, fq: u64| fq as i64 + (q * q) as i64;
+        let n = f.len();
+        for a in [&mut self.key, &mut self.num, &mut self.den] {
+            a.resize(n.max(a.len()), 0);
+        }
+        self.v.resize(n.max(self.v.len()), 0);
+        // A stack of `len` parabolas in fixed arrays (no Vec push/pop in the hot loop), with each site's
+        // key f[j] + j² cached next to it.
+        let (v, key, num, den) = (&mut self.v[..n], &mut self.key[..n], &mut self.num[..n], &mut self.den[..n]);
+        let mut len = 0usize;
         for (q, &fq) in f.iter().enumerate() {
             if fq == NONE {
                 continue;
             }
-            let kq = key(q, fq);
+            let kq = fq as i64 + (q * q) as i64;
             // den = 0 stands for the first site's breakpoint, −∞.
             let (mut sn, mut sd) = (-1i64, 0i64);
-            while let Some(&p) = v.last() {
-                // The parabolas of p and q cross at (kq − kp) / (2(q − p)); if that is not right of p's own
-                // breakpoint, p is nowhere lowest and leaves the envelope.
-                sn = kq - key(p, f[p]);
-                sd = 2 * (q - p) as i64;
-                let (zn, zd) = (*num.last().expect("one per site"), *den.last().expect("one per site"));
-                if zd != 0 && sn * zd <= zn * sd {
-                    v.pop();
-                    num.pop();
-                    den.pop();
+            while len > 0 {
+                let top = len - 1;
+                // The parabolas of the top site p and q cross at (kq − kp) / (2(q − p)); if that is not
+                // right of p's own breakpoint, p is nowhere lowest and leaves the envelope.
+                sn = kq - key[top];
+                sd = 2 * (q - v[top]) as i64;
+                if den[top] != 0 && sn * den[top] <= num[top] * sd {
+                    len = top;
                     (sn, sd) = (-1, 0);
                 } else {
                     break;
                 }
             }
-            v.push(q);
-            num.push(sn);
-            den.push(sd);
+            v[len] = q;
+            key[len] = kq;
+            num[len] = sn;
+            den[len] = sd;
+            len += 1;
         }
-        if v.is_empty() {
+        if len == 0 {
             return false;
         }
         let mut k = 0;
-        for i in 0..f.len() {
+        for i in 0..n {
             // Move to the next parabola once its breakpoint lies strictly left of i (ties stay on the lower j).
-            while k + 1 < v.len() && num[k + 1] < i as i64 * den[k + 1] {
+            while k + 1 < len && num[k + 1] < i as i64 * den[k + 1] {
                 k += 1;
             }
             let j = v[k];
