@@ -128,3 +128,14 @@ def test_bad_input():
         fo.keep_near_samples(np.zeros((2, 2, 2), np.float32), mask)
     with pytest.raises(TypeError, match="fill"):
         fo.keep_near_samples(dense, mask, fill="x")
+
+
+def test_empty_and_non_contiguous_inputs():
+    assert fo.keep_near_samples(np.zeros((0, 5), np.float32), np.zeros((0, 5), bool)).shape == (0, 5)
+    assert fo.near_samples_mask(np.zeros((3, 0), bool), 2, shape="disc").shape == (3, 0)
+    rng = np.random.default_rng(2)
+    mask = rng.random((40, 50)) < 0.05
+    dense = rng.normal(size=(40, 50))
+    want = fo.keep_near_samples(dense, mask, 2, shape="disc")
+    np.testing.assert_array_equal(fo.keep_near_samples(np.asfortranarray(dense), np.asfortranarray(mask), 2, shape="disc"), want)
+    np.testing.assert_array_equal(fo.keep_near_samples(dense.T.copy().T, mask[:, ::-1][:, ::-1], 2, shape="disc"), want)

@@ -279,3 +279,23 @@ def dataclasses_frozen_error():
     import dataclasses
 
     return dataclasses.FrozenInstanceError
+
+
+def test_out_with_index_and_threads():
+    from concurrent.futures import ThreadPoolExecutor
+
+    rng = np.random.default_rng(11)
+    cam = fo.Pinhole(30.0, 30.0, 20.0, 15.0, 40, 30)
+    clouds = [np.c_[rng.normal(size=(3000, 2)) * 2, rng.uniform(0.5, 9, 3000)] for _ in range(16)]
+    out = np.full(cam.shape, 3.0, np.float32)
+    res = fo.project_points(clouds[0], np.eye(4), cam, out=out, return_index=True)
+    assert res.depth is out
+    want = [_reference(c, np.eye(4), cam, "nearest") for c in clouds]
+    np.testing.assert_array_equal(out, want[0][0])
+    np.testing.assert_array_equal(res.index, want[0][1])
+    # Each thread has its own scratch; concurrent calls (GIL released) give the serial results.
+    with ThreadPoolExecutor(4) as ex:
+        got = list(ex.map(lambda c: fo.project_points(c, np.eye(4), cam, return_index=True), clouds * 4))
+    for g, w in zip(got, want * 4):
+        np.testing.assert_array_equal(g.depth, w[0])
+        np.testing.assert_array_equal(g.index, w[1])

@@ -132,6 +132,10 @@ def project_points(
 
     Returns:
         float32 (H, W) depth (0 = no sample), or a :class:`Projection`.
+
+    The GIL is released while the kernel runs. Each calling thread keeps a scratch buffer (about 16 bytes per
+    point and 8 per pixel of the largest cloud and camera it has seen), so a stream of frames allocates
+    nothing after the first; pass ``out=`` to reuse the output too.
     """
     pts = _points(points)
     T = as_transform(T_cam_from_points, "T_cam_from_points")
