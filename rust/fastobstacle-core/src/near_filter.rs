@@ -234,11 +234,16 @@ fn check_edt_size(rows: usize, cols: usize) -> Result<()> {
     Ok(())
 }
 
-/// Squared Euclidean distance transform by rows: for each row, `per_row(row, d, arg)` receives the squared
-/// distance to the nearest sample and the column of that sample (its row is `near_row[row·cols + arg]`).
-/// `cap`: vertical distances above it are treated as no sample (keeps envelopes short for the disc test).
-fn edt_rows(mask: &[u8], rows: usize, cols: usize, cap: u64, near_row: &mut [u32], mut per_row: impl FnMut(usize, Option<(&[u64], &[u32])>)) {
-    vertical_nearest(mask, rows, cols, near_row);
+/// One row's distance transform: squared distances and the nearest sample's column per pixel.
+type RowResult<'a> = Option<(&'a [u64], &'a [u32])>;
+
+/// The squared Euclidean distance transform, one row at a time: `per_row(row, Some((d, arg)), nr)` gets
+/// the squared distance `d[c]` from `(row, c)` to its nearest sample, that sample's column `arg[c]`, and
+/// `nr[arg[c]]` is its row (None instead if no sample is in reach). Vertical distances above `cap` count
+/// as no sample (keeps envelopes short for the disc test).
+fn edt_rows(mask: &[u8], rows: usize, cols: usize, cap: u64, mut per_row: impl FnMut(usize, RowResult<'_>, &[u32])) {
+    let mut near_row = vec![0u32; rows * cols];
+    vertical_nearest(mask, rows, cols, &mut near_row);
     let mut env = Envelope::new(cols);
     let (mut f, mut d, mut arg) = (vec![NONE; cols], vec![0u64; cols], vec![0u32; cols]);
     for r in 0..rows {
@@ -251,18 +256,14 @@ fn edt_rows(mask: &[u8], rows: usize, cols: usize, cap: u64, near_row: &mut [u32
                 if dv > cap { NONE } else { dv * dv }
             };
         }
-        if env.run(&f, &mut d, &mut arg) {
-            per_row(r, Some((&d, &arg)));
-        } else {
-            per_row(r, None);
-        }
+        let found = env.run(&f, &mut d, &mut arg);
+        per_row(r, found.then_some((&d[..], &arg[..])), nr);
     }
 }
 
 fn disc_mask_edt(mask: &[u8], rows: usize, cols: usize, r: usize, out: &mut [u8]) {
     let r2 = (r as u64) * (r as u64);
-    let mut near_row = vec![0u32; rows * cols];
-    edt_rows(mask, rows, cols, r as u64, &mut near_row, |row, res| {
+    edt_rows(mask, rows, cols, r as u64, |row, res, _| {
         let o = &mut out[row * cols..(row + 1) * cols];
         match res {
             Some((d, _)) => o.iter_mut().zip(d).for_each(|(o, &d)| *o = (d <= r2) as u8),
@@ -337,27 +338,20 @@ pub fn nearest_sample_fill<T: Copy>(values: &[T], mask: &[u8], rows: usize, cols
         return Ok(false);
     }
     check_edt_size(rows, cols)?;
-    let mut near_row = vec![0u32; rows * cols];
     let mut any = false;
-    vertical_nearest(mask, rows, cols, &mut near_row);
-    let mut env = Envelope::new(cols);
-    let (mut f, mut d, mut arg) = (vec![NONE; cols], vec![0u64; cols], vec![0u32; cols]);
-    for r in 0..rows {
-        let nr = &near_row[r * cols..(r + 1) * cols];
-        for (fv, &n) in f.iter_mut().zip(nr) {
-            *fv = if n == FAR { NONE } else { let dv = (n as u64).abs_diff(r as u64); dv * dv };
-        }
+    edt_rows(mask, rows, cols, u64::MAX, |r, res, nr| {
         let o = &mut out[r * cols..(r + 1) * cols];
-        if !env.run(&f, &mut d, &mut arg) {
-            o.fill(empty);
-            continue;
+        match res {
+            Some((_, arg)) => {
+                any = true;
+                for (o, &c) in o.iter_mut().zip(arg) {
+                    let c = c as usize;
+                    *o = values[nr[c] as usize * cols + c];
+                }
+            }
+            None => o.fill(empty),
         }
-        any = true;
-        for (o, &c) in o.iter_mut().zip(&arg) {
-            let c = c as usize;
-            *o = values[nr[c] as usize * cols + c];
-        }
-    }
+    });
     Ok(any)
 }
 
