@@ -87,6 +87,24 @@ def test_telea_uses_fastobstacles_own_inpaint_when_present(monkeypatch):
     assert calls == [(np.float32, np.uint8, s.shape, 2, "fast", int((s == 0).sum()))]
 
 
+def test_missing_inpaint_module_falls_back_to_opencv(monkeypatch):
+    monkeypatch.setitem(sys.modules, "fastobstacle.inpaint", None)  # import now fails as "no such module"
+    s = _sparse(seed=5)
+    np.testing.assert_array_equal(fo.densify(s, "telea"), cv2.inpaint(s, (s == 0).astype(np.uint8), 1, cv2.INPAINT_TELEA))
+    with pytest.raises(ValueError, match="mode"):
+        fo.densify(s, "telea", mode="fast")
+
+
+def test_broken_inpaint_module_is_not_hidden(monkeypatch):
+    class Broken(types.ModuleType):
+        def __getattr__(self, name):
+            raise ImportError("cannot import name 'inpaint_telea_u8' from 'fastobstacle._core'")
+
+    monkeypatch.setitem(sys.modules, "fastobstacle.inpaint", Broken("fastobstacle.inpaint"))
+    with pytest.raises(ImportError, match="inpaint_telea_u8"):
+        fo.densify(_sparse(), "telea")
+
+
 @pytest.mark.skipif(HAS_OWN_TELEA, reason="this build has fastobstacle.inpaint_telea")
 def test_fast_mode_needs_own_telea():
     with pytest.raises(ValueError, match="mode"):

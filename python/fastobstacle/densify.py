@@ -117,7 +117,11 @@ def nearest_fill(sparse: np.ndarray, sample_mask: np.ndarray | None = None) -> n
 def _telea(sparse32: np.ndarray, holes: np.ndarray, radius: int, mode: str) -> np.ndarray:
     try:
         from .inpaint import inpaint_telea  # the Rust Telea of fastobstacle, where this build has it
-    except ImportError:
+    except ImportError as exc:
+        # Only a build without the module falls back; a module that exists but fails to import is a bug
+        # to see, not to hide behind OpenCV.
+        if not (isinstance(exc, ModuleNotFoundError) and exc.name == f"{__package__}.inpaint"):
+            raise
         # Builds without fastobstacle's own Telea use OpenCV's; mode "opencv" is defined to equal it.
         if mode != "opencv":
             raise InvalidInputError(f"mode: {mode!r} needs fastobstacle.inpaint_telea, which this build lacks; use 'opencv'") from None
