@@ -15,18 +15,26 @@ Quick tour::
     fo.darknet.to_onnx("yolov3-tiny.cfg", "yolov3-tiny.weights", "yolov3-tiny.onnx", names="coco.names")
     yolo = fo.Detector.from_onnx("yolov3-tiny.onnx", letterbox=False)
     dets = yolo.detect(cv2.imread("kite.jpg"), color="bgr")   # boxes in image pixels, scores, names
+
+    cam = fo.Pinhole.from_fov(90, 640, 480)
+    sparse = fo.project_points(points, T_cam_from_points, cam)     # LiDAR → sparse depth, z-buffered
+    dense = fo.densify(sparse, "telea", radius=1)                   # or "nearest", "telea_filtered", "none"
+    x = fo.rgbd(rgb, dense, max_depth=80.0)                         # (H, W, 4) uint8 for a 4-channel detector
 """
 
 from __future__ import annotations
 
 import logging
 
-from . import _core
+from . import _core, formats
 from ._core import FastObstacleError, InternalError, InvalidInputError
+from .camera import Pinhole, compose, homogeneous, invert, kitti_P_offset
 from .dbscan import dbscan_grid
+from .densify import densify, keep_near_samples, near_samples_mask, nearest_fill, rgbd
+from .depth_model import DepthModel, DepthResult
 from .detector import Detections, Detector, DetectorConfig
 from .obstacle import ClusterStats, ObstacleConfig, ObstacleDetector, ObstacleResult
-from .depth_model import DepthModel, DepthResult
+from .projection import Projection, project_points, project_points_numpy
 from .roi import Roi, roi_fraction
 
 __version__: str = _core.__version__
@@ -47,9 +55,23 @@ __all__ = [
     "ObstacleConfig",
     "ObstacleDetector",
     "ObstacleResult",
+    "Pinhole",
+    "Projection",
     "Roi",
     "__version__",
+    "compose",
     "dbscan_grid",
+    "densify",
+    "formats",
+    "homogeneous",
+    "invert",
+    "keep_near_samples",
+    "kitti_P_offset",
+    "near_samples_mask",
+    "nearest_fill",
+    "project_points",
+    "project_points_numpy",
+    "rgbd",
     "roi_fraction",
 ]
 
