@@ -8,6 +8,7 @@
 //! - [`resize`]: bilinear downscaling, bit-exact with OpenCV's `INTER_LINEAR` on uint8.
 //! - [`roi`]: the share of a region of interest that a mask covers.
 //! - [`obstacle`]: Algorithm 1 end to end, one frame per call.
+//! - [`telea`]: Telea inpainting, bit-exact with `cv2.inpaint(..., INPAINT_TELEA)` or in a faster mode.
 
 pub mod dbscan;
 pub mod error;
@@ -15,6 +16,7 @@ pub mod normalize;
 pub mod obstacle;
 pub mod resize;
 pub mod roi;
+pub mod telea;
 pub mod value;
 
 pub use error::{Error, Result};

@@ -8,6 +8,7 @@ mod errors;
 mod obstacle;
 mod resize;
 mod roi;
+mod telea;
 
 use pyo3::prelude::*;
 
@@ -22,6 +23,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(roi::roi_fraction, m)?)?;
     m.add_function(wrap_pyfunction!(resize::normalize_depth, m)?)?;
     m.add_function(wrap_pyfunction!(resize::resize_bilinear_u8, m)?)?;
+    m.add_function(wrap_pyfunction!(telea::inpaint_telea_u8, m)?)?;
+    m.add_function(wrap_pyfunction!(telea::inpaint_telea_u16, m)?)?;
+    m.add_function(wrap_pyfunction!(telea::inpaint_telea_f32, m)?)?;
+    m.add_function(wrap_pyfunction!(telea::inpaint_telea_u8c3, m)?)?;
     m.add_class::<obstacle::Algorithm1>()?;
     Ok(())
 }
