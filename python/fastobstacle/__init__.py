@@ -11,6 +11,7 @@ Quick tour::
     image = result.plot(depth)          # BGR picture: depth in JET | obstacle map with the ROI
 
     labels = fo.dbscan_grid(grid, eps=5, min_samples=10, coord_scale=(2, 2))  # == sklearn's DBSCAN
+    dense = fo.inpaint_telea(sparse, sparse == 0, 1)          # == cv2.inpaint(..., INPAINT_TELEA)
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import logging
 from . import _core
 from ._core import FastObstacleError, InternalError, InvalidInputError
 from .dbscan import dbscan_grid
+from .inpaint import inpaint_telea
 from .obstacle import ClusterStats, ObstacleConfig, ObstacleDetector, ObstacleResult
 from .roi import Roi, roi_fraction
 
@@ -39,5 +41,6 @@ __all__ = [
     "Roi",
     "__version__",
     "dbscan_grid",
+    "inpaint_telea",
     "roi_fraction",
 ]

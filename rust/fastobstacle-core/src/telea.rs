@@ -700,6 +700,10 @@ fn fill_fast<S: TeleaSample, const C: usize>(ws: &mut TeleaWorkspace, g: Geom) {
             let dist = solve_fast(t, n, s);
             t[n] = dist;
             let (gx, gy) = grad_t_fast(flags, t, n, s);
+            // The mean is accumulated relative to the popped neighbour's value (always a sample), so that a
+            // constant neighbourhood gives exactly its value and large offsets (depth in mm) lose no digits.
+            let mut base = [0.0f32; C];
+            base.copy_from_slice(&vals[ii * C..ii * C + C]);
             let mut acc = [0.0f32; C];
             let mut sw = 0.0f32;
             for o in offsets.iter() {
@@ -714,15 +718,236 @@ fn fill_fast<S: TeleaSample, const C: usize>(ws: &mut TeleaWorkspace, g: Geom) {
                 }
                 let w = (o.dst1 * lev * dir).abs();
                 for ch in 0..C {
-                    acc[ch] += w * vals[q * C + ch];
+                    acc[ch] += w * (vals[q * C + ch] - base[ch]);
                 }
                 sw += w;
             }
             for ch in 0..C {
-                vals[n * C + ch] = S::store_fast(acc[ch] / sw).to_f32();
+                vals[n * C + ch] = S::store_fast(base[ch] + acc[ch] / sw).to_f32();
             }
             flags[n] = BAND;
             buckets.push(n, dist);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    // A 6×7 case with corners masked, and cv2.inpaint(..., INPAINT_TELEA) outputs of opencv-python-headless
+    // 5.1 for it (generated once with NumPy's default_rng(42)).
+    const IMG: [u8; 42] = [
+        22, 198, 167, 112, 110, 219, 22, 178, 51, 24, 134, 249, 188, 194, 183, 201, 131, 32, 214, 115, 128, 94, 46, 237, 200, 164, 103,
+        210, 139, 113, 115, 58, 23, 141, 227, 16, 219, 211, 70, 161, 42, 194,
+    ];
+    const MASK: [u8; 42] = [
+        1, 0, 0, 0, 1, 0, 1, 1, 0, 0, 0, 1, 1, 0, 1, 1, 0, 1, 0, 0, 0, 0, 1, 0, 0, 1, 1, 0, 1, 1, 1, 0, 0, 0, 0, 0, 0, 1, 1, 0, 0, 1,
+    ];
+    const CV2_U8_R1: [u8; 42] = [
+        198, 198, 167, 112, 165, 219, 207, 50, 51, 24, 134, 179, 194, 194, 93, 92, 131, 169, 214, 115, 128, 94, 92, 237, 200, 201, 204,
+        210, 56, 124, 147, 58, 23, 141, 227, 16, 219, 148, 60, 161, 42, 136,
+    ];
+    const CV2_U8_R2: [u8; 42] = [
+        125, 198, 167, 112, 167, 219, 189, 82, 51, 24, 134, 172, 178, 194, 91, 91, 131, 158, 214, 115, 128, 94, 125, 237, 200, 164, 174,
+        210, 220, 149, 165, 58, 23, 141, 227, 16, 219, 154, 100, 161, 42, 144,
+    ];
+    /// Input `IMG as u16 * 257`, radius 4.
+    const CV2_U16_R4: [u16; 42] = [
+        31271, 50886, 42919, 28784, 38489, 56283, 45989, 26706, 13107, 6168, 34438, 41555, 42082, 49858, 30139, 26756, 33667, 40048,
+        54998, 29555, 32896, 24158, 30430, 60909, 51400, 40070, 42004, 53970, 41140, 34927, 38371, 14906, 5911, 36237, 58339, 4112,
+        56283, 35719, 31171, 41377, 10794, 35790,
+    ];
+    /// Bits of the output for input `IMG as f32 / 7`, radius 3.
+    const CV2_F32_R3_BITS: [u32; 42] = [
+        0x418d7d0f, 0x41e24925, 0x41bedb6e, 0x41800000, 0x41a70c9a, 0x41fa4925, 0x41c2a1aa, 0x4175652b, 0x40e92492, 0x405b6db7,
+        0x41992492, 0x41b93f06, 0x41b7d7ff, 0x41ddb6db, 0x4191a835, 0x4183941a, 0x4195b6db, 0x41a8d9a6, 0x41f49249, 0x41836db7,
+        0x41924925, 0x4156db6e, 0x41978679, 0x42076db7, 0x41e49249, 0x41af0840, 0x41be9fd8, 0x41f00000, 0x41c69d7b, 0x41996868,
+        0x41a2e393, 0x41049249, 0x40524925, 0x41a12492, 0x4201b6db, 0x40124925, 0x41fa4925, 0x4198a0ee, 0x418d2a05, 0x41b80000,
+        0x40c00000, 0x419ed3d0,
+    ];
+    /// Channels (IMG, IMG upside down, 255 − IMG), radius 2.
+    const CV2_U8C3_R2: [u8; 126] = [
+        125, 167, 131, 198, 219, 57, 167, 211, 88, 112, 70, 143, 167, 103, 89, 219, 42, 36, 189, 147, 67, 82, 138, 174, 51, 113, 204, 24,
+        115, 231, 134, 58, 121, 172, 122, 84, 178, 172, 79, 194, 227, 61, 91, 172, 166, 91, 172, 165, 131, 237, 124, 158, 124, 98, 214,
+        164, 41, 115, 103, 140, 128, 210, 127, 94, 183, 161, 125, 180, 132, 237, 131, 18, 200, 32, 55, 164, 104, 93, 174, 137, 83, 210,
+        128, 45, 220, 200, 36, 149, 173, 108, 165, 147, 91, 58, 134, 197, 23, 249, 232, 141, 188, 114, 227, 194, 28, 16, 22, 239, 219,
+        198, 36, 154, 152, 102, 100, 144, 157, 161, 110, 94, 42, 219, 213, 144, 188, 112,
+    ];
+
+    fn run<S: TeleaSample + Default>(img: &[S], mask: &[u8], rows: usize, cols: usize, ch: usize, r: f64, mode: TeleaMode) -> Vec<S> {
+        let mut out = vec![S::default(); img.len()];
+        inpaint_telea(img, mask, rows, cols, ch, r, mode, &mut TeleaWorkspace::new(), &mut out).unwrap();
+        out
+    }
+
+    #[test]
+    fn opencv_mode_reproduces_cv2_outputs() {
+        assert_eq!(run(&IMG, &MASK, 6, 7, 1, 1.0, TeleaMode::OpenCv), CV2_U8_R1);
+        assert_eq!(run(&IMG, &MASK, 6, 7, 1, 2.0, TeleaMode::OpenCv), CV2_U8_R2);
+        let u16s: Vec<u16> = IMG.iter().map(|&v| u16::from(v) * 257).collect();
+        assert_eq!(run(&u16s, &MASK, 6, 7, 1, 4.0, TeleaMode::OpenCv), CV2_U16_R4);
+        let f: Vec<f32> = IMG.iter().map(|&v| f32::from(v) / 7.0).collect();
+        let bits: Vec<u32> = run(&f, &MASK, 6, 7, 1, 3.0, TeleaMode::OpenCv).iter().map(|v| v.to_bits()).collect();
+        assert_eq!(bits, CV2_F32_R3_BITS);
+        let mut c3 = Vec::new();
+        for y in 0..6 {
+            for x in 0..7 {
+                c3.extend([IMG[y * 7 + x], IMG[(5 - y) * 7 + x], 255 - IMG[y * 7 + x]]);
+            }
+        }
+        assert_eq!(run(&c3, &MASK, 6, 7, 3, 2.0, TeleaMode::OpenCv), CV2_U8C3_R2);
+    }
+
+    #[test]
+    fn a_reused_workspace_gives_the_same_results() {
+        let mut ws = TeleaWorkspace::new();
+        let mut out = [0u8; 42];
+        for (r, want) in [(2.0, CV2_U8_R2), (1.0, CV2_U8_R1), (2.0, CV2_U8_R2)] {
+            inpaint_telea(&IMG, &MASK, 6, 7, 1, r, TeleaMode::OpenCv, &mut ws, &mut out).unwrap();
+            assert_eq!(out, want);
+            // A different size in between must not leave anything behind.
+            let mut big = vec![0.0f32; 30 * 20];
+            inpaint_telea(&vec![1.5f32; 600], &vec![1u8; 600], 30, 20, 1, 5.0, TeleaMode::Fast, &mut ws, &mut big).unwrap();
+        }
+    }
+
+    #[test]
+    fn radius_is_rounded_half_to_even_and_at_least_one() {
+        assert_eq!(resolve_radius(0.0), Ok(1));
+        assert_eq!(resolve_radius(1.5), Ok(2));
+        assert_eq!(resolve_radius(2.5), Ok(2));
+        assert_eq!(resolve_radius(3.5), Ok(4));
+        assert_eq!(resolve_radius(100.0), Ok(100));
+        for bad in [-0.5, f64::NAN, f64::INFINITY, 100.01] {
+            assert!(matches!(resolve_radius(bad), Err(Error::InvalidArgument { name: "radius", .. })), "{bad}");
+        }
+        // OpenCV (cvRound) treats 2.5 as 2: the results of 2.5 and 2 agree.
+        assert_eq!(run(&IMG, &MASK, 6, 7, 1, 2.5, TeleaMode::OpenCv), CV2_U8_R2);
+    }
+
+    #[test]
+    fn known_pixels_are_kept_and_constant_images_stay_constant_in_fast_mode() {
+        let mask: Vec<u8> = (0..15 * 11).map(|i| ((i * 7919) % 13 < 9) as u8).collect();
+        for mode in [TeleaMode::OpenCv, TeleaMode::Fast] {
+            for r in [1.0, 3.0, 6.0] {
+                // OpenCV does not keep a constant uint8 image constant (its nudge turns the first rounding
+                // residue into ±1 steps, cv2 gives 76..81 here); the fast mode does.
+                if mode == TeleaMode::Fast {
+                    assert!(run(&vec![77u8; 165], &mask, 15, 11, 1, r, mode).iter().all(|&v| v == 77));
+                    assert!(run(&vec![4321u16; 165], &mask, 15, 11, 1, r, mode).iter().all(|&v| v == 4321));
+                    assert!(run(&vec![2.25f32; 165], &mask, 15, 11, 1, r, mode).iter().all(|&v| v == 2.25));
+                }
+                let ramp: Vec<f32> = (0..165).map(|i| i as f32).collect();
+                let out = run(&ramp, &mask, 15, 11, 1, r, mode);
+                for i in 0..165 {
+                    if mask[i] == 0 {
+                        assert_eq!(out[i], ramp[i]);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn empty_and_full_masks_leave_the_image_unchanged() {
+        for mode in [TeleaMode::OpenCv, TeleaMode::Fast] {
+            assert_eq!(run(&IMG, &[0u8; 42], 6, 7, 1, 3.0, mode), IMG);
+            assert_eq!(run(&IMG, &[255u8; 42], 6, 7, 1, 3.0, mode), IMG);
+        }
+    }
+
+    #[test]
+    fn opencv_mode_adds_a_unit_nudge_and_fast_mode_does_not() {
+        // A ramp of slope 10 per column with one hole next to the right edge, where the image gradients of the
+        // samples do not cancel: cv2 gives 49 (the weighted mean 50 moved by a unit nudge); the fast mode
+        // gives the weighted mean, the ramp's own value.
+        let ramp: Vec<f32> = (0..49).map(|i| 10.0 * (i % 7) as f32).collect();
+        let mut mask = [0u8; 49];
+        mask[3 * 7 + 5] = 1;
+        let cv = run(&ramp, &mask, 7, 7, 1, 1.0, TeleaMode::OpenCv)[26];
+        let fast = run(&ramp, &mask, 7, 7, 1, 1.0, TeleaMode::Fast)[26];
+        assert!((fast - 50.0).abs() < 1e-4, "{fast}");
+        assert!((cv - 49.0).abs() < 1e-4, "{cv}");
+    }
+
+    #[test]
+    fn fast_mode_reconstructs_a_smooth_field() {
+        let (rows, cols) = (60, 80);
+        let truth: Vec<f32> = (0..rows * cols).map(|i| 3.0 + 0.05 * (i / cols) as f32 + 0.02 * (i % cols) as f32).collect();
+        // Every 4th pixel of every 4th row known (~6 %).
+        let mask: Vec<u8> = (0..rows * cols).map(|i| !((i / cols) % 4 == 0 && (i % cols) % 4 == 0) as u8).collect();
+        let sparse: Vec<f32> = truth.iter().zip(&mask).map(|(&t, &m)| if m == 0 { t } else { f32::NAN }).collect();
+        let mae = |out: Vec<f32>| out.iter().zip(&truth).map(|(a, b)| f64::from((a - b).abs())).sum::<f64>() / (rows * cols) as f64;
+        let fast = mae(run(&sparse, &mask, rows, cols, 1, 2.0, TeleaMode::Fast));
+        let zeros: Vec<f32> = sparse.iter().map(|v| if v.is_nan() { 0.0 } else { *v }).collect();
+        let cv = mae(run(&zeros, &mask, rows, cols, 1, 2.0, TeleaMode::OpenCv));
+        // Samples are 4 px apart and the field rises 0.05 per row: a weighted mean of nearby samples is off
+        // by well under one sample step (0.2); OpenCV's unit nudge costs it far more.
+        assert!(fast < 0.1, "fast MAE {fast}");
+        assert!(cv > 3.0 * fast, "opencv MAE {cv} vs fast {fast}");
+    }
+
+    #[test]
+    fn bad_arguments_are_errors() {
+        let mut ws = TeleaWorkspace::new();
+        let mut out = [0u8; 42];
+        let e = |r: Result<()>| r.unwrap_err();
+        assert!(matches!(e(inpaint_telea(&IMG, &MASK[..41], 6, 7, 1, 1.0, TeleaMode::OpenCv, &mut ws, &mut out)), Error::Shape { name: "mask", .. }));
+        assert!(matches!(e(inpaint_telea(&IMG[..40], &MASK, 6, 7, 1, 1.0, TeleaMode::OpenCv, &mut ws, &mut out)), Error::Shape { name: "image", .. }));
+        assert!(matches!(e(inpaint_telea(&IMG, &MASK, 6, 7, 1, 1.0, TeleaMode::OpenCv, &mut ws, &mut out[..41])), Error::Shape { name: "out", .. }));
+        assert!(matches!(e(inpaint_telea(&IMG, &MASK, 6, 7, 2, 1.0, TeleaMode::OpenCv, &mut ws, &mut out)), Error::InvalidArgument { name: "image", .. }));
+        assert!(matches!(e(inpaint_telea(&IMG, &MASK, 6, 7, 1, -1.0, TeleaMode::Fast, &mut ws, &mut out)), Error::InvalidArgument { name: "radius", .. }));
+        assert!(matches!(e(inpaint_telea::<u8>(&[], &[], 0, 7, 1, 1.0, TeleaMode::Fast, &mut ws, &mut [])), Error::Shape { name: "image", .. }));
+    }
+
+    #[test]
+    fn non_finite_values_are_refused_where_they_could_be_read() {
+        let mut img = vec![1.0f32; 42];
+        let mut out = vec![0.0f32; 42];
+        let mut ws = TeleaWorkspace::new();
+        // Under the mask: opencv mode refuses (its border quirk may read it), fast mode never reads it.
+        img[0] = f32::NAN;
+        let r = inpaint_telea(&img, &MASK, 6, 7, 1, 1.0, TeleaMode::OpenCv, &mut ws, &mut out);
+        assert_eq!(r, Err(Error::NonFinite { name: "image", index: 0 }));
+        inpaint_telea(&img, &MASK, 6, 7, 1, 1.0, TeleaMode::Fast, &mut ws, &mut out).unwrap();
+        assert!(out.iter().all(|&v| v == 1.0));
+        // At a known pixel: both refuse.
+        img[1] = f32::INFINITY;
+        for mode in [TeleaMode::OpenCv, TeleaMode::Fast] {
+            let r = inpaint_telea(&img, &MASK, 6, 7, 1, 1.0, mode, &mut ws, &mut out);
+            assert_eq!(r, Err(Error::NonFinite { name: "image", index: if mode == TeleaMode::OpenCv { 0 } else { 1 } }));
+        }
+    }
+
+    #[test]
+    fn exact_queue_pops_by_t_then_first_in_first_out() {
+        let mut q = ExactQueue::default();
+        for (cell, t) in [(10, 2.0f32), (11, 1.0), (12, 2.0), (13, 0.0), (14, 1.0), (15, 1e6)] {
+            q.push(cell, t);
+        }
+        let order: Vec<usize> = std::iter::from_fn(|| q.pop()).collect();
+        assert_eq!(order, [13, 11, 14, 10, 12, 15]);
+    }
+
+    #[test]
+    fn bucket_queue_returns_everything_in_bucket_order() {
+        let mut q = BucketQueue::default();
+        let ts = [0.0f32, 0.2, 1.3, 0.7, 0.4, 1.0, 1.9, 0.1];
+        for (i, &t) in ts.iter().enumerate() {
+            q.push(i, t);
+        }
+        let mut popped = Vec::new();
+        while let Some(c) = q.pop() {
+            popped.push(c);
+            // A push below the bucket being drained goes into the current bucket, not a past one.
+            if c == 6 {
+                q.push(100, 0.0);
+            }
+        }
+        let buckets: Vec<usize> = popped.iter().filter(|&&c| c < 100).map(|&c| (ts[c] / FAST_BUCKET_WIDTH) as usize).collect();
+        assert!(buckets.windows(2).all(|w| w[0] <= w[1]), "{popped:?}");
+        assert_eq!(popped.len(), ts.len() + 1);
+        assert_eq!(*popped.last().unwrap(), 100);
     }
 }
