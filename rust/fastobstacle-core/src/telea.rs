@@ -15,9 +15,6 @@
 //! distance 1 is ever read by the solver and the gradient of T, exactly as OpenCV's one-cell padding.
 //! All buffers live in a [`TeleaWorkspace`] that can be reused across calls; nothing is allocated per pixel.
 
-use std::cmp::Reverse;
-use std::collections::BinaryHeap;
-
 use crate::error::{check_len, Error, Result};
 
 /// Largest radius OpenCV accepts (it clamps to `[1, 100]`).
@@ -47,10 +44,6 @@ pub enum TeleaMode {
     /// Bucketed queue, no nudge term: faster, unbiased on float depth.
     Fast,
 }
-
-/// Width, in units of T (pixels), of one bucket of the fast mode's untidy queue. Pixels whose arrival
-/// times differ by less than this may leave in insertion order rather than by T.
-pub const FAST_BUCKET_WIDTH: f32 = 0.5;
 
 /// Resolves a user radius the way OpenCV does (`cvRound`, i.e. half to even, then at least 1), after
 /// refusing values OpenCV would silently clamp: NaN, ±inf, negative, or above [`MAX_RADIUS`].
@@ -154,18 +147,46 @@ struct Offset {
     dst3: f32,
 }
 
-/// OpenCV's queue order exactly: smallest T first, ties first-in first-out. The key packs T's bits
-/// (T ≥ 0 always, so the bit order is the numeric order) above a 32-bit insertion counter; the counter
-/// indexes `order`, which holds the cell.
-#[derive(Default)]
+/// Width, in units of T, of one bucket of both queues. It must not exceed 1/√2 for the exact queue's
+/// argument below; 0.5 keeps three buckets ahead of the one being drained.
+const BUCKET_WIDTH: f32 = 0.5;
+/// Buckets in the ring: a push lands at most `1 / BUCKET_WIDTH + 1` buckets ahead, plus margin.
+const N_BUCKETS: usize = 8;
+
+/// OpenCV's queue order exactly: smallest T first, ties first-in first-out.
+///
+/// A key is one `u64`, T's bits (T ≥ 0 always, so the bit order is the numeric order) above a 32-bit
+/// insertion counter that indexes `order`, which holds the cell. A T computed when a cell pops lies in
+/// `[T_pop + 1/√2, T_pop + 1]`: every known neighbour of an INSIDE cell has T ≥ T_pop, the one-sided
+/// update adds 1 and the two-sided one adds between 1/√2 and 1 to the smaller input. So with buckets of
+/// width ≤ 1/√2 no push ever lands in the bucket being drained, and sorting each bucket once when it
+/// comes up gives the exact heap order at a fraction of a binary heap's cost (the fronts hold ~10⁵
+/// cells on a 640×640 frame with 5 % known pixels). A push into the current bucket, which the argument
+/// rules out, would still be placed exactly, by a sorted insert.
 struct ExactQueue {
-    heap: BinaryHeap<Reverse<u64>>,
+    ring: [Vec<u64>; N_BUCKETS],
+    /// The bucket being drained, sorted, and the read position in it.
+    run: Vec<u64>,
+    head: usize,
+    /// Absolute number of the next bucket to load (`run` holds bucket `next − 1`).
+    next: usize,
+    len: usize,
     order: Vec<u32>,
+}
+
+impl Default for ExactQueue {
+    fn default() -> Self {
+        ExactQueue { ring: Default::default(), run: Vec::new(), head: 0, next: 0, len: 0, order: Vec::new() }
+    }
 }
 
 impl ExactQueue {
     fn clear(&mut self) {
-        self.heap.clear();
+        self.ring.iter_mut().for_each(Vec::clear);
+        self.run.clear();
+        self.head = 0;
+        self.next = 0;
+        self.len = 0;
         self.order.clear();
     }
 
@@ -174,58 +195,80 @@ impl ExactQueue {
         debug_assert!(t >= 0.0 && t.is_sign_positive());
         let counter = self.order.len() as u64;
         self.order.push(cell as u32);
-        self.heap.push(Reverse((u64::from(t.to_bits()) << 32) | counter));
+        let key = (u64::from(t.to_bits()) << 32) | counter;
+        let b = (t * (1.0 / BUCKET_WIDTH)) as usize;
+        self.len += 1;
+        if b < self.next {
+            debug_assert!(false, "push into the bucket being drained");
+            let pos = self.head + self.run[self.head..].partition_point(|&k| k < key);
+            self.run.insert(pos, key);
+        } else {
+            debug_assert!(b < self.next + N_BUCKETS - 1, "push too far ahead");
+            self.ring[b.min(self.next + N_BUCKETS - 1) % N_BUCKETS].push(key);
+        }
     }
 
     #[inline(always)]
     fn pop(&mut self) -> Option<usize> {
-        self.heap.pop().map(|Reverse(key)| self.order[(key & 0xffff_ffff) as usize] as usize)
+        loop {
+            if self.head < self.run.len() {
+                let key = self.run[self.head];
+                self.head += 1;
+                self.len -= 1;
+                return Some(self.order[(key & 0xffff_ffff) as usize] as usize);
+            }
+            if self.len == 0 {
+                return None;
+            }
+            // Load the next bucket; the drained vector goes back into the ring to keep its capacity.
+            let slot = self.next % N_BUCKETS;
+            std::mem::swap(&mut self.run, &mut self.ring[slot]);
+            self.ring[slot].clear();
+            self.run.sort_unstable();
+            self.head = 0;
+            self.next += 1;
+        }
     }
 }
 
-/// The untidy priority queue of the fast mode: buckets of width [`FAST_BUCKET_WIDTH`] in T, each a FIFO.
-/// A push never lands in a bucket before the one being drained; since a new T is at most 1 above the T
-/// that produced it, a ring of `ceil(1 / width) + 2` buckets is enough.
+/// The untidy priority queue of the fast mode: the exact queue's buckets without the sort, each bucket a
+/// FIFO. Cells whose T differ by less than [`BUCKET_WIDTH`] may leave in insertion order rather than by T.
+/// Since the order is only approximate, a push may land in the bucket being drained (it is appended
+/// there) or, by rounding, before it (it is treated as the current bucket).
+#[derive(Default)]
 struct BucketQueue {
-    buckets: Vec<Vec<u32>>,
-    /// Absolute number of the bucket being drained, and the read position in it.
-    current: usize,
+    ring: [Vec<u32>; N_BUCKETS],
+    run: Vec<u32>,
     head: usize,
+    next: usize,
     len: usize,
-    inv_width: f32,
-}
-
-impl Default for BucketQueue {
-    fn default() -> Self {
-        let n = (1.0 / FAST_BUCKET_WIDTH).ceil() as usize + 2;
-        BucketQueue { buckets: (0..n).map(|_| Vec::new()).collect(), current: 0, head: 0, len: 0, inv_width: 1.0 / FAST_BUCKET_WIDTH }
-    }
 }
 
 impl BucketQueue {
     fn clear(&mut self) {
-        self.buckets.iter_mut().for_each(Vec::clear);
-        self.current = 0;
+        self.ring.iter_mut().for_each(Vec::clear);
+        self.run.clear();
         self.head = 0;
+        self.next = 0;
         self.len = 0;
     }
 
     #[inline(always)]
     fn push(&mut self, cell: usize, t: f32) {
-        let n = self.buckets.len();
-        let natural = (t * self.inv_width) as usize;
-        let b = natural.clamp(self.current, self.current + n - 1);
-        self.buckets[b % n].push(cell as u32);
+        let b = (t * (1.0 / BUCKET_WIDTH)) as usize;
         self.len += 1;
+        if b < self.next {
+            self.run.push(cell as u32);
+        } else {
+            self.ring[b.min(self.next + N_BUCKETS - 1) % N_BUCKETS].push(cell as u32);
+        }
     }
 
     #[inline(always)]
     fn pop(&mut self) -> Option<usize> {
-        let n = self.buckets.len();
         loop {
-            let bucket = &mut self.buckets[self.current % n];
-            if self.head < bucket.len() {
-                let cell = bucket[self.head];
+            if self.head < self.run.len() {
+                let cell = self.run[self.head];
                 self.head += 1;
                 self.len -= 1;
                 return Some(cell as usize);
@@ -233,9 +276,11 @@ impl BucketQueue {
             if self.len == 0 {
                 return None;
             }
-            bucket.clear();
+            let slot = self.next % N_BUCKETS;
+            std::mem::swap(&mut self.run, &mut self.ring[slot]);
+            self.ring[slot].clear();
             self.head = 0;
-            self.current += 1;
+            self.next += 1;
         }
     }
 }
@@ -922,12 +967,43 @@ mod tests {
 
     #[test]
     fn exact_queue_pops_by_t_then_first_in_first_out() {
+        // Drive the queue as the march does (pushes between T_pop + 1/√2 and T_pop + 1, many exact ties)
+        // and check every pop against a binary heap on (T, insertion counter).
+        use std::cmp::Reverse;
+        use std::collections::BinaryHeap;
         let mut q = ExactQueue::default();
-        for (cell, t) in [(10, 2.0f32), (11, 1.0), (12, 2.0), (13, 0.0), (14, 1.0), (15, 1e6)] {
-            q.push(cell, t);
+        let mut reference = BinaryHeap::new();
+        let mut counter = 0u64;
+        let mut rng = 0x2545_f491_4f6c_dd1du64;
+        let mut next_rand = move || {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            rng
+        };
+        for cell in 0..50 {
+            q.push(cell, 0.0);
+            reference.push(Reverse((0u32, counter, cell)));
+            counter += 1;
         }
-        let order: Vec<usize> = std::iter::from_fn(|| q.pop()).collect();
-        assert_eq!(order, [13, 11, 14, 10, 12, 15]);
+        let steps = [std::f32::consts::FRAC_1_SQRT_2, 1.0, 0.75, 0.9];
+        let mut popped = 0;
+        while let Some(cell) = q.pop() {
+            let Reverse((tbits, _, want)) = reference.pop().unwrap();
+            assert_eq!(cell, want, "pop {popped}");
+            popped += 1;
+            if popped < 5000 {
+                for _ in 0..(1 + next_rand() % 2) {
+                    let t = f32::from_bits(tbits) + steps[(next_rand() % 4) as usize];
+                    let c = (next_rand() % 1_000_000) as usize;
+                    q.push(c, t);
+                    reference.push(Reverse((t.to_bits(), counter, c)));
+                    counter += 1;
+                }
+            }
+        }
+        assert!(reference.is_empty());
+        assert!(popped > 1000);
     }
 
     #[test]
@@ -945,7 +1021,7 @@ mod tests {
                 q.push(100, 0.0);
             }
         }
-        let buckets: Vec<usize> = popped.iter().filter(|&&c| c < 100).map(|&c| (ts[c] / FAST_BUCKET_WIDTH) as usize).collect();
+        let buckets: Vec<usize> = popped.iter().filter(|&&c| c < 100).map(|&c| (ts[c] / BUCKET_WIDTH) as usize).collect();
         assert!(buckets.windows(2).all(|w| w[0] <= w[1]), "{popped:?}");
         assert_eq!(popped.len(), ts.len() + 1);
         assert_eq!(*popped.last().unwrap(), 100);

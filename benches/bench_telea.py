@@ -1,0 +1,83 @@
+"""Telea inpainting: fastobstacle's two modes against cv2.inpaint(..., cv2.INPAINT_TELEA), in one process.
+
+    python benches/bench_telea.py            # full run (a few minutes)
+    python benches/bench_telea.py --quick    # fewer repeats
+
+Inputs are depth-like: a smooth depth field (ground plane, wall, bump; 2–40 m) with 5 % of the pixels known
+at random, the rest masked, as a projected LiDAR frame; float32 in metres and the same scene as uint8.
+Every timing is the median of the repeats after one warm-up call; all methods run single-threaded (cv2's
+Telea is sequential, and so are ours). The table also says whether "opencv" mode equalled cv2 bit for bit
+and the mean absolute error of each method against the ground truth on the filled pixels.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import statistics
+import time
+
+import cv2
+import numpy as np
+
+import fastobstacle as fo
+
+
+def depth_scene(h: int, w: int) -> np.ndarray:
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float64)
+    ground = 2.0 + 38.0 * (1.0 - yy / h) ** 2
+    wall = 12.0 + 6.0 * xx / w
+    d = np.minimum(ground, wall)
+    d += 1.5 * np.exp(-(((yy - 0.6 * h) / (0.15 * h)) ** 2 + ((xx - 0.3 * w) / (0.2 * w)) ** 2))
+    return d.astype(np.float32)
+
+
+def median_ms(fn, repeat: int) -> float:
+    fn()  # warm-up: first-touch page faults, the workspace's first allocation
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return 1e3 * statistics.median(times)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="3 repeats instead of 11")
+    ap.add_argument("--repeat", type=int, default=None, help="repeats per measurement (overrides --quick)")
+    args = ap.parse_args()
+    repeat = args.repeat or (3 if args.quick else 11)
+
+    print(f"fastobstacle {fo.__version__}, OpenCV {cv2.__version__}, NumPy {np.__version__}, {platform.processor() or platform.machine()}")
+    print(f"cv2 threads: {cv2.getNumThreads()}; median of {repeat} runs; 5 % known pixels\n")
+    print("| image | dtype | radius | cv2 ms | opencv ms | fast ms | opencv × | fast × | opencv == cv2 | MAE cv2 | MAE fast |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|:---:|---:|---:|")
+    rng = np.random.default_rng(0)
+    for h, w in [(640, 640), (240, 320)]:
+        truth = depth_scene(h, w)
+        mask = (rng.random((h, w)) >= 0.05).astype(np.uint8)
+        scale = {np.float32: 1.0, np.uint8: 255.0 / 40.0}
+        for dtype in (np.float32, np.uint8):
+            gt = (truth * scale[dtype]).astype(dtype)
+            sparse = np.where(mask == 0, gt, 0).astype(dtype)
+            sel = mask != 0
+            for radius in (1, 3):
+                ref = cv2.inpaint(sparse, mask, radius, cv2.INPAINT_TELEA)
+                ours = fo.inpaint_telea(sparse, mask, radius)
+                fast = fo.inpaint_telea(sparse, mask, radius, mode="fast")
+                t_cv = median_ms(lambda: cv2.inpaint(sparse, mask, radius, cv2.INPAINT_TELEA), repeat)
+                t_oc = median_ms(lambda: fo.inpaint_telea(sparse, mask, radius), repeat)
+                t_fa = median_ms(lambda: fo.inpaint_telea(sparse, mask, radius, mode="fast"), repeat)
+                unit = scale[dtype]
+                mae = lambda a: float(np.abs(a[sel].astype(np.float64) - gt[sel]).mean()) / unit  # noqa: E731
+                print(
+                    f"| {w}×{h} | {np.dtype(dtype).name} | {radius} | {t_cv:.1f} | {t_oc:.1f} | {t_fa:.1f} | "
+                    f"{t_cv / t_oc:.2f} | {t_cv / t_fa:.2f} | {'yes' if np.array_equal(ours, ref) else 'NO'} | "
+                    f"{mae(ref):.3f} m | {mae(fast):.3f} m |"
+                )
+    print("\n× = cv2 time / our time (higher is faster). MAE against the ground-truth depth, in metres.")
+
+
+if __name__ == "__main__":
+    main()
