@@ -5,7 +5,7 @@
 
 Inputs are depth-like: a smooth depth field (ground plane, wall, bump; 2–40 m) with 5 % of the pixels known
 at random, the rest masked, as a projected LiDAR frame; float32 in metres and the same scene as uint8.
-Every timing is the median of the repeats after one warm-up call; all methods run single-threaded (cv2's
+Every timing is the median of the repeats after one warm-up call, the three methods run round-robin; all methods run single-threaded (cv2's
 Telea is sequential, and so are ours). The table also says whether "opencv" mode equalled cv2 bit for bit
 and the mean absolute error of each method against the ground truth on the filled pixels.
 """
@@ -32,14 +32,18 @@ def depth_scene(h: int, w: int) -> np.ndarray:
     return d.astype(np.float32)
 
 
-def median_ms(fn, repeat: int) -> float:
-    fn()  # warm-up: first-touch page faults, the workspace's first allocation
-    times = []
+def median_ms(fns: dict, repeat: int) -> dict[str, float]:
+    """Median wall time of each callable, in ms. The callables run round-robin, one call each per round,
+    so that load from other processes on a shared machine hits all of them alike."""
+    for fn in fns.values():
+        fn()  # warm-up: first-touch page faults, the workspace's first allocation
+    times: dict[str, list[float]] = {k: [] for k in fns}
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return 1e3 * statistics.median(times)
+        for k, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            times[k].append(time.perf_counter() - t0)
+    return {k: 1e3 * statistics.median(v) for k, v in times.items()}
 
 
 def main() -> None:
@@ -66,9 +70,15 @@ def main() -> None:
                 ref = cv2.inpaint(sparse, mask, radius, cv2.INPAINT_TELEA)
                 ours = fo.inpaint_telea(sparse, mask, radius)
                 fast = fo.inpaint_telea(sparse, mask, radius, mode="fast")
-                t_cv = median_ms(lambda: cv2.inpaint(sparse, mask, radius, cv2.INPAINT_TELEA), repeat)
-                t_oc = median_ms(lambda: fo.inpaint_telea(sparse, mask, radius), repeat)
-                t_fa = median_ms(lambda: fo.inpaint_telea(sparse, mask, radius, mode="fast"), repeat)
+                t = median_ms(
+                    {
+                        "cv2": lambda: cv2.inpaint(sparse, mask, radius, cv2.INPAINT_TELEA),
+                        "opencv": lambda: fo.inpaint_telea(sparse, mask, radius),
+                        "fast": lambda: fo.inpaint_telea(sparse, mask, radius, mode="fast"),
+                    },
+                    repeat,
+                )
+                t_cv, t_oc, t_fa = t["cv2"], t["opencv"], t["fast"]
                 unit = scale[dtype]
                 mae = lambda a: float(np.abs(a[sel].astype(np.float64) - gt[sel]).mean()) / unit  # noqa: E731
                 print(
