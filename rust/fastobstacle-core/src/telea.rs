@@ -48,7 +48,7 @@ pub enum TeleaMode {
 /// Resolves a user radius the way OpenCV does (`cvRound`, i.e. half to even, then at least 1), after
 /// refusing values OpenCV would silently clamp: NaN, ±inf, negative, or above [`MAX_RADIUS`].
 pub fn resolve_radius(radius: f64) -> Result<usize> {
-    if !radius.is_finite() || radius < 0.0 || radius > MAX_RADIUS {
+    if !(radius.is_finite() && (0.0..=MAX_RADIUS).contains(&radius)) {
         return Err(Error::invalid("radius", format!("must be a finite number in [0, {MAX_RADIUS}], got {radius}")));
     }
     Ok((radius.round_ties_even() as usize).max(1))
@@ -163,6 +163,7 @@ const N_BUCKETS: usize = 8;
 /// comes up gives the exact heap order at a fraction of a binary heap's cost (the fronts hold ~10⁵
 /// cells on a 640×640 frame with 5 % known pixels). A push into the current bucket, which the argument
 /// rules out, would still be placed exactly, by a sorted insert.
+#[derive(Default)]
 struct ExactQueue {
     ring: [Vec<u64>; N_BUCKETS],
     /// The bucket being drained, sorted, and the read position in it.
@@ -172,12 +173,6 @@ struct ExactQueue {
     next: usize,
     len: usize,
     order: Vec<u32>,
-}
-
-impl Default for ExactQueue {
-    fn default() -> Self {
-        ExactQueue { ring: Default::default(), run: Vec::new(), head: 0, next: 0, len: 0, order: Vec::new() }
-    }
 }
 
 impl ExactQueue {
@@ -696,21 +691,18 @@ fn fill_opencv<S: TeleaSample, const C: usize>(ws: &mut TeleaWorkspace, g: Geom)
                 let at = |dr: isize, dc: isize, ch: usize| vals[(qi + dr + dc) as usize * C + ch];
                 let (kx_r, kx_l) = (rt != INSIDE, lf != INSIDE);
                 let (ky_d, ky_u) = (dn != INSIDE, up != INSIDE);
+                // OpenCV's four cases per axis, without branches on the (unpredictable) neighbour states:
+                // both known → (hi − lo)·2, one known → that one-sided difference, none → 0.
+                let (x_hi, x_lo) = (if kx_r { col_r } else { col_r0 }, if kx_l { col_l } else { col_v });
+                let (y_hi, y_lo) = (if ky_d { row_dn } else { row_dn0 }, if ky_u { row_up } else { row_v });
+                let fx = f32::from(u8::from(kx_r) + u8::from(kx_l));
+                let fy = f32::from(u8::from(ky_d) + u8::from(ky_u));
                 for ch in 0..C {
                     let v = at(0, 0, ch);
-                    let cen = at(row_v, col_v, ch);
-                    let gix = match (kx_r, kx_l) {
-                        (true, true) => (at(row_v, col_r, ch) - at(row_v, col_l, ch)) * 2.0,
-                        (true, false) => at(row_v, col_r, ch) - cen,
-                        (false, true) => at(row_v, col_r0, ch) - at(row_v, col_l, ch),
-                        (false, false) => 0.0,
-                    };
-                    let giy = match (ky_d, ky_u) {
-                        (true, true) => (at(row_dn, col_v, ch) - at(row_up, col_v, ch)) * 2.0,
-                        (true, false) => at(row_dn, col_v, ch) - cen,
-                        (false, true) => at(row_dn0, col_v, ch) - at(row_up, col_v, ch),
-                        (false, false) => 0.0,
-                    };
+                    let dx = at(row_v, x_hi, ch) - at(row_v, x_lo, ch);
+                    let dy = at(y_hi, col_v, ch) - at(y_lo, col_v, ch);
+                    let gix = if fx == 0.0 { 0.0 } else { dx * fx };
+                    let giy = if fy == 0.0 { 0.0 } else { dy * fy };
                     ia[ch] += w * v;
                     jx[ch] -= w * (gix * o.rx);
                     jy[ch] -= w * (giy * o.ry);
@@ -879,9 +871,9 @@ mod tests {
                 // OpenCV does not keep a constant uint8 image constant (its nudge turns the first rounding
                 // residue into ±1 steps, cv2 gives 76..81 here); the fast mode does.
                 if mode == TeleaMode::Fast {
-                    assert!(run(&vec![77u8; 165], &mask, 15, 11, 1, r, mode).iter().all(|&v| v == 77));
-                    assert!(run(&vec![4321u16; 165], &mask, 15, 11, 1, r, mode).iter().all(|&v| v == 4321));
-                    assert!(run(&vec![2.25f32; 165], &mask, 15, 11, 1, r, mode).iter().all(|&v| v == 2.25));
+                    assert!(run(&[77u8; 165], &mask, 15, 11, 1, r, mode).iter().all(|&v| v == 77));
+                    assert!(run(&[4321u16; 165], &mask, 15, 11, 1, r, mode).iter().all(|&v| v == 4321));
+                    assert!(run(&[2.25f32; 165], &mask, 15, 11, 1, r, mode).iter().all(|&v| v == 2.25));
                 }
                 let ramp: Vec<f32> = (0..165).map(|i| i as f32).collect();
                 let out = run(&ramp, &mask, 15, 11, 1, r, mode);
