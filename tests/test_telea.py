@@ -58,7 +58,7 @@ def mask_cases() -> list[tuple[str, int, int, int, int]]:
     seed = 0
     for fam in fams:
         for i, (h, w) in enumerate(sizes[:5] if fam not in ("random50", "corners", "hole") else sizes):
-            radius = [1, 2, 3, 5, 10, 1, 4, 7][(i + len(fam)) % 8]
+            radius = 1 + seed % 10  # every radius 1..10 with every dtype and most families
             cases.append((fam, h, w, radius, seed))
             seed += 1
     return cases
@@ -151,6 +151,15 @@ def test_opencv_mode_matches_cv2_on_a_lidar_frame(dt: str, radius: int) -> None:
     img = make_image(dt, h, w, rng)
     mask = lidar_mask(h, w, rng)
     assert 0.93 < mask.mean() < 0.97
+    assert_matches_cv2(img, mask, radius, fo.inpaint_telea(img, mask, radius))
+
+
+@pytest.mark.parametrize("dt", DTYPES)
+@pytest.mark.parametrize("radius", range(1, 11))
+def test_opencv_mode_matches_cv2_at_every_radius_on_lidar_masks(dt: str, radius: int) -> None:
+    rng = np.random.default_rng(300 + radius * 4 + DTYPES.index(dt))
+    img = make_image(dt, 45, 61, rng)
+    mask = lidar_mask(45, 61, rng)
     assert_matches_cv2(img, mask, radius, fo.inpaint_telea(img, mask, radius))
 
 
