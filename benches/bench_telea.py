@@ -1,7 +1,7 @@
 """Telea inpainting: fastobstacle's two modes against cv2.inpaint(..., cv2.INPAINT_TELEA), in one process.
 
-    python benches/bench_telea.py            # full run (a few minutes)
-    python benches/bench_telea.py --quick    # fewer repeats
+    python benches/bench_telea.py            # 11 repeats per cell (about 10 s on a 2-core VM)
+    python benches/bench_telea.py --quick    # 3 repeats
 
 Inputs are depth-like: a smooth depth field (ground plane, wall, bump; 2–40 m) with 5 % of the pixels known
 at random, the rest masked, as a projected LiDAR frame; float32 in metres and the same scene as uint8.
