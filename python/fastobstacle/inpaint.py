@@ -63,7 +63,7 @@ def inpaint_telea(
     in metres). It is not bit-exact with OpenCV; on depth maps it is more accurate than ``"opencv"`` mode,
     and on uint8 data the two differ by a few grey levels.
 
-    Both modes run single-threaded with the GIL released. Their scratch memory (about 30 bytes per pixel)
+    Both modes run single-threaded with the GIL released. Their scratch memory (20–50 bytes per pixel)
     is kept per thread between calls, so a stream of frames of one size allocates only the output.
 
     Known pixels (``mask == 0``) are copied unchanged. A mask that covers the whole image leaves it
