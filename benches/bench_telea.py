@@ -7,7 +7,8 @@ Inputs are depth-like: a smooth depth field (ground plane, wall, bump; 2–40 m)
 at random, the rest masked, as a projected LiDAR frame; float32 in metres and the same scene as uint8.
 Every timing is the median of the repeats after one warm-up call, the three methods run round-robin; all methods run single-threaded (cv2's
 Telea is sequential, and so are ours). The table also says whether "opencv" mode equalled cv2 bit for bit
-and the mean absolute error of each method against the ground truth on the filled pixels.
+and the mean absolute error of each method against the ground truth on the filled pixels, next to that of a
+nearest-known-sample fill (SciPy's Euclidean distance transform).
 """
 
 from __future__ import annotations
@@ -22,6 +23,11 @@ import numpy as np
 
 import fastobstacle as fo
 
+try:  # only for the nearest-sample reference column
+    from scipy import ndimage
+except ImportError:  # pragma: no cover
+    ndimage = None
+
 
 def depth_scene(h: int, w: int) -> np.ndarray:
     yy, xx = np.mgrid[0:h, 0:w].astype(np.float64)
@@ -30,6 +36,14 @@ def depth_scene(h: int, w: int) -> np.ndarray:
     d = np.minimum(ground, wall)
     d += 1.5 * np.exp(-(((yy - 0.6 * h) / (0.15 * h)) ** 2 + ((xx - 0.3 * w) / (0.2 * w)) ** 2))
     return d.astype(np.float32)
+
+
+def nearest_fill(img: np.ndarray, mask: np.ndarray) -> np.ndarray | None:
+    """Each masked pixel takes the value of the nearest known pixel (Euclidean), the simplest densifier."""
+    if ndimage is None:
+        return None
+    _, (iy, ix) = ndimage.distance_transform_edt(mask != 0, return_indices=True)
+    return img[iy, ix]
 
 
 def median_ms(fns: dict, repeat: int) -> dict[str, float]:
@@ -55,8 +69,8 @@ def main() -> None:
 
     print(f"fastobstacle {fo.__version__}, OpenCV {cv2.__version__}, NumPy {np.__version__}, {platform.processor() or platform.machine()}")
     print(f"cv2 threads: {cv2.getNumThreads()}; median of {repeat} runs; 5 % known pixels\n")
-    print("| image | dtype | radius | cv2 ms | opencv ms | fast ms | opencv × | fast × | opencv == cv2 | MAE cv2 | MAE fast |")
-    print("|---|---|---:|---:|---:|---:|---:|---:|:---:|---:|---:|")
+    print("| image | dtype | radius | cv2 ms | opencv ms | fast ms | opencv × | fast × | opencv == cv2 | MAE cv2 | MAE fast | MAE nearest |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|:---:|---:|---:|---:|")
     rng = np.random.default_rng(0)
     for h, w in [(640, 640), (240, 320)]:
         truth = depth_scene(h, w)
@@ -79,12 +93,13 @@ def main() -> None:
                     repeat,
                 )
                 t_cv, t_oc, t_fa = t["cv2"], t["opencv"], t["fast"]
+                near = nearest_fill(sparse, mask)
                 unit = scale[dtype]
                 mae = lambda a: float(np.abs(a[sel].astype(np.float64) - gt[sel]).mean()) / unit  # noqa: E731
                 print(
                     f"| {w}×{h} | {np.dtype(dtype).name} | {radius} | {t_cv:.1f} | {t_oc:.1f} | {t_fa:.1f} | "
                     f"{t_cv / t_oc:.2f} | {t_cv / t_fa:.2f} | {'yes' if np.array_equal(ours, ref) else 'NO'} | "
-                    f"{mae(ref):.3f} m | {mae(fast):.3f} m |"
+                    f"{mae(ref):.3f} m | {mae(fast):.3f} m | {'n/a' if near is None else f'{mae(near):.3f} m'} |"
                 )
     print("\n× = cv2 time / our time (higher is faster). MAE against the ground-truth depth, in metres.")
 
