@@ -2,12 +2,23 @@
 //!
 //! - [`TeleaMode::OpenCv`] reproduces `cv2.inpaint(image, mask, radius, cv2.INPAINT_TELEA)` of OpenCV
 //!   ≥ 4.10 operation for operation (SPEC §6): the same queue order, the same single- and double-precision
-//!   steps, the same border quirks. Output is bit-identical on 8UC1, 16UC1 and 8UC3 and equal to within a
-//!   few float32 ulps on 32FC1 (see the Python docstring for the measured bound).
+//!   steps, the same border quirks. Output is bit-identical on 8UC1, 16UC1 and 8UC3; on 32FC1 it was
+//!   bit-identical to opencv-python-headless 5.1 in every tested case (the Python tests assert 1e-5
+//!   relative for other OpenCV versions, whose float output differs slightly, SPEC §6).
 //! - [`TeleaMode::Fast`] is the same fast-marching fill with a bucketed ("untidy") queue in place of the
 //!   exact heap, one upwind solve per pixel in `f32`, no image-gradient "nudge" term (OpenCV adds a
 //!   unit-size term whatever the data's scale, which biases float depth in metres by up to ±1.4), no border
 //!   quirk and no `1e6` padding in the gradient of T. Not bit-exact with OpenCV; more accurate on depth.
+//!
+//! Details SPEC §6 leaves open, settled against cv2 5.1 on thousands of random cases (a one-ulp change in
+//! any of them breaks float32 or uint8 parity somewhere):
+//! - `lev = (float)(1.0 / (1.0 + (double)|T_q − T_p|))` with the difference and `fabs` in float;
+//! - `dst = (float)(1.0 / (double)(L · sqrtf(L)))`, `L = |r⃗|²` in float, for one channel, and
+//!   `(float)(1.0 / (L · sqrt((double)L)))` for three;
+//! - integer stores are `cvRound((double)value + 0.5)`, the `+ 0.5` in double; float stores `value`;
+//! - the border quirk shifts only the image-gradient reads of a sample `q` in row 0 / column 0 (to row 1
+//!   / column 1) and collapses the far-side differences on the last row / column; the value `I_q` itself is
+//!   read at `q`.
 //!
 //! Layout. Every grid (flags, arrival time T, working values) is padded by `R = radius` cells on each side,
 //! so neighbour and sample offsets are plain index additions with no bounds tests: a padding cell is never
