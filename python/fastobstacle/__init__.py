@@ -20,6 +20,7 @@ Quick tour::
     sparse = fo.project_points(points, T_cam_from_points, cam)     # LiDAR → sparse depth, z-buffered
     dense = fo.densify(sparse, "telea", radius=1)                   # or "nearest", "telea_filtered", "none"
     x = fo.rgbd(rgb, dense, max_depth=80.0)                         # (H, W, 4) uint8 for a 4-channel detector
+    dense = fo.inpaint_telea(sparse, sparse == 0, 1)          # == cv2.inpaint(..., INPAINT_TELEA)
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from .dbscan import dbscan_grid
 from .densify import densify, keep_near_samples, near_samples_mask, nearest_fill, rgbd
 from .depth_model import DepthModel, DepthResult
 from .detector import Detections, Detector, DetectorConfig
+from .inpaint import inpaint_telea
 from .obstacle import ClusterStats, ObstacleConfig, ObstacleDetector, ObstacleResult
 from .projection import Projection, project_points, project_points_numpy
 from .roi import Roi, roi_fraction
@@ -72,6 +74,7 @@ __all__ = [
     "project_points",
     "project_points_numpy",
     "rgbd",
+    "inpaint_telea",
     "roi_fraction",
 ]
 

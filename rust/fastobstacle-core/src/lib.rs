@@ -10,6 +10,7 @@
 //! - [`obstacle`]: Algorithm 1 end to end, one frame per call.
 //! - [`projection`]: LiDAR points → sparse depth through a pinhole camera, with a z-buffer.
 //! - [`near_filter`]: the near-sample filter and the nearest-sample fill of sparse depth.
+//! - [`telea`]: Telea inpainting, bit-exact with `cv2.inpaint(..., INPAINT_TELEA)` or in a faster mode.
 
 pub mod dbscan;
 pub mod error;
@@ -19,6 +20,7 @@ pub mod obstacle;
 pub mod projection;
 pub mod resize;
 pub mod roi;
+pub mod telea;
 pub mod value;
 
 pub use error::{Error, Result};
