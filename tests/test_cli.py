@@ -29,8 +29,8 @@ def test_shipped_sequence_is_what_the_generator_makes():
     np.testing.assert_allclose(shipped, make_demo_sequence(), atol=5e-4 + 1e-6)
 
 
-def test_demo_writes_pictures_and_summary(tmp_path):
-    out = run("demo", "--out", str(tmp_path / "demo"))
+def test_depth_only_demo_writes_pictures_and_summary(tmp_path):
+    out = run("demo", "--depth-only", "--out", str(tmp_path / "demo"))
     assert out.returncode == 0, out.stderr
     records = [json.loads(line) for line in (tmp_path / "demo" / "summary.jsonl").read_text().splitlines()]
     assert len(records) == len(demo_sequence())

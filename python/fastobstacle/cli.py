@@ -1,7 +1,8 @@
 """The ``fastobstacle`` command.
 
 Subcommands:
-  demo      Algorithm 1 on the shipped depth sequence (the README's first command).
+  demo      RGB → depth → Algorithm 1 on the shipped flight (the README's first command); --depth-only for
+            Algorithm 1 alone on the shipped depth sequence.
   detect    Algorithm 1 on depth maps you bring: .npy, 16-bit PNG, .npz sequences or folders of them.
   darknet2onnx  Convert a Darknet YOLO (.cfg + .weights) to ONNX for fastobstacle.Detector.
   lidar-view  A KITTI-format frame's image with its projected LiDAR depth and each densified variant.
@@ -78,12 +79,57 @@ def _cmd_detect(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from .samples import demo_sequence
+    if args.depth_only:
+        from .samples import demo_sequence
 
-    seq = demo_sequence()
-    frames = [(f"frame_{i:04d}", d) for i, d in enumerate(seq)]
-    records = run_detection(frames, args.out, preset=args.preset, total=len(frames))
-    _print_table(records, args.out)
+        frames = [(f"frame_{i:04d}", d) for i, d in enumerate(demo_sequence())]
+        records = run_detection(frames, args.out, preset=args.preset, total=len(frames))
+        _print_table(records, args.out)
+        return 0
+    return run_monocular_demo(args.out, preset=args.preset, threads=args.threads)
+
+
+def run_monocular_demo(out: Path, *, preset: str = "reference", threads: int = 2) -> int:
+    """RGB → depth → Algorithm 1 on the shipped flight: ``demo.mp4`` in the paper's layout (frame | depth in
+    JET | obstacle map), ``summary.jsonl`` per frame with the simulator's ground truth, a table."""
+    from .depth_model import DepthModel
+    from .monocular import MonocularObstacleDetector
+    from .samples import demo_flight
+
+    flight = demo_flight()
+    model = DepthModel.default(threads=threads)
+    cfg = ObstacleConfig.metric() if preset == "metric" else ObstacleConfig.reference()
+    det = MonocularObstacleDetector(model, cfg)
+    out.mkdir(parents=True, exist_ok=True)
+    writer = None
+    records = []
+    with open(out / "summary.jsonl", "w", encoding="utf-8") as summary:
+        for i, frame in enumerate(tqdm(flight.frames, desc="RGB → depth → Algorithm 1", unit="frame")):
+            r = det.detect(frame, color="rgb")
+            pic = r.plot(frame)
+            if writer is None:
+                writer = cv2.VideoWriter(str(out / "demo.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), flight.fps, (pic.shape[1], pic.shape[0]))
+                if not writer.isOpened():
+                    raise OSError(f"cannot write {out / 'demo.mp4'} (no mp4v encoder in this OpenCV)")
+            writer.write(pic)
+            if i % 10 == 0 or i == len(flight.frames) - 1:
+                cv2.imwrite(str(out / f"frame_{i:04d}.png"), pic)
+            rec = {"frame": i, "time_s": round(i / flight.fps, 3), **r.obstacle.to_dict(),
+                   "timings_ms": {k: round(v, 3) for k, v in r.timings_ms.items()},
+                   "obstacle_ahead_truth": bool(flight.obstacle_ahead[i])}
+            records.append(rec)
+            summary.write(json.dumps(rec) + "\n")
+    if writer is not None:
+        writer.release()
+    print(f"{flight.description}\n")
+    print(f"{'frame':>5} {'t (s)':>6} {'decision':<9} {'roi':>5} {'truth':<9} {'ms':>6}")
+    for r in records:
+        print(f"{r['frame']:>5} {r['time_s']:>6.1f} {'OBSTACLE' if r['obstacle'] else 'clear':<9} {r['roi_fraction']:>5.2f} "
+              f"{'obstacle' if r['obstacle_ahead_truth'] else '-':<9} {r['timings_ms']['total']:>6.1f}")
+    agree = sum(r["obstacle"] == r["obstacle_ahead_truth"] for r in records)
+    med = float(np.median([r["timings_ms"]["total"] for r in records]))
+    print(f"\n{len(records)} frames: decision equals the simulator's corridor label on {agree}; median {med:.1f} ms "
+          f"per frame. Video demo.mp4, pictures and summary.jsonl in {out}")
     return 0
 
 
@@ -159,9 +205,12 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("-v", "--verbose", action="store_true", help="log progress details")
     sub = ap.add_subparsers(dest="command", required=True)
 
-    demo = sub.add_parser("demo", help="run Algorithm 1 on the shipped depth sequence")
+    demo = sub.add_parser("demo", help="RGB → depth → Algorithm 1 on the shipped flight, as an annotated video")
     demo.add_argument("--out", type=Path, default=Path("fastobstacle-demo"), help="output folder (default: %(default)s)")
     demo.add_argument("--preset", choices=PRESETS, default="reference", help="parameter preset (default: %(default)s)")
+    demo.add_argument("--depth-only", action="store_true",
+                      help="Algorithm 1 alone on the shipped analytic depth sequence (no network)")
+    demo.add_argument("--threads", type=int, default=2, help="onnxruntime threads (default: %(default)s)")
     demo.set_defaults(func=_cmd_demo)
 
     det = sub.add_parser("detect", help="run Algorithm 1 on depth maps (.npy, 16-bit PNG, .npz, folders)")

@@ -5,7 +5,7 @@ module renders analytically: a pinhole camera with the Tello's 82.6° horizontal
 7.2 m long room past boxes of the sizes the paper's field test used (SPEC §8). Depth is z-depth in metres
 at the depth network's output size, 240 × 320. Regenerate the shipped file with::
 
-    python -m fastobstacle.samples python/fastobstacle/data/demo_depth.npz
+    python -m fastobstacle.samples depth python/fastobstacle/data/demo_depth.npz
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from .depth_io import load_sequence
 
 TELLO_HFOV_DEG = 82.6
 DEMO_FILE = "demo_depth.npz"
+FLIGHT_FILE = "demo_flight.npz"
 
 
 @dataclass(frozen=True)
@@ -111,11 +112,64 @@ def demo_sequence_path() -> Path:
     return Path(str(resources.files("fastobstacle") / "data" / DEMO_FILE))
 
 
+@dataclass(frozen=True)
+class Flight:
+    """A short RGB flight with its per-frame ground truth: is an obstacle in the forward corridor?"""
+
+    frames: list[np.ndarray]  # uint8 H×W×3, RGB order
+    fps: float
+    obstacle_ahead: np.ndarray  # bool per frame, from the simulator's geometry
+    description: str
+
+
+def save_flight(path: str | Path, frames: list[np.ndarray], fps: float, obstacle_ahead, description: str, quality: int = 90) -> None:
+    """Frames as JPEG (RGB in, stored the JPEG way) packed into one ``.npz`` without pickles."""
+    import cv2
+
+    blobs = [cv2.imencode(".jpg", np.ascontiguousarray(f[..., ::-1]), [cv2.IMWRITE_JPEG_QUALITY, quality])[1].ravel() for f in frames]
+    offsets = np.cumsum([0] + [len(b) for b in blobs]).astype(np.int64)
+    np.savez(path, jpeg=np.concatenate(blobs).astype(np.uint8), offsets=offsets, fps=np.float64(fps),
+             obstacle_ahead=np.asarray(obstacle_ahead, bool), description=np.str_(description))
+
+
+def load_flight(path: str | Path) -> Flight:
+    import cv2
+
+    with np.load(path, allow_pickle=False) as z:
+        data, off = z["jpeg"], z["offsets"]
+        frames = [cv2.imdecode(data[off[i]:off[i + 1]], cv2.IMREAD_COLOR)[..., ::-1].copy() for i in range(len(off) - 1)]
+        return Flight(frames=frames, fps=float(z["fps"]), obstacle_ahead=z["obstacle_ahead"].copy(), description=str(z["description"]))
+
+
+def demo_flight() -> Flight:
+    """The shipped RGB flight of ``fastobstacle demo`` (made by ``python -m fastobstacle.samples flight``)."""
+    with resources.as_file(resources.files("fastobstacle") / "data" / FLIGHT_FILE) as p:
+        return load_flight(p)
+
+
+def make_demo_flight(seed: int = 3, size: tuple[int, int] = (640, 480)) -> Flight:
+    """Renders the demo flight with the simulator (extra ``sim``): a static-obstacle flight of SPEC §8."""
+    from .sim.generate import static_flight_for_demo  # noqa: F401 - imported lazily: needs MuJoCo
+
+    return static_flight_for_demo(seed=seed, size=size)
+
+
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m fastobstacle.samples", description="Render the demo depth sequence.")
-    ap.add_argument("out", type=Path, help="output .npz file")
+    ap = argparse.ArgumentParser(prog="python -m fastobstacle.samples", description="Make the shipped sample data.")
+    sub = ap.add_subparsers(dest="what")
+    d = sub.add_parser("depth", help="the analytic depth sequence (demo --depth-only)")
+    d.add_argument("out", type=Path)
+    f = sub.add_parser("flight", help="the simulated RGB flight of `fastobstacle demo` (needs the sim extra)")
+    f.add_argument("out", type=Path)
+    f.add_argument("--seed", type=int, default=3)
     args = ap.parse_args(argv)
-    save_sequence(args.out, make_demo_sequence())
+    if args.what == "flight":
+        fl = make_demo_flight(seed=args.seed)
+        save_flight(args.out, fl.frames, fl.fps, fl.obstacle_ahead, fl.description)
+    elif args.what == "depth":
+        save_sequence(args.out, make_demo_sequence())
+    else:
+        ap.error("say what to make: depth OUT or flight OUT")
     print(f"wrote {args.out}")
     return 0
 
