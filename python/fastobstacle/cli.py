@@ -3,6 +3,8 @@
 Subcommands:
   demo      Algorithm 1 on the shipped depth sequence (the README's first command).
   detect    Algorithm 1 on depth maps you bring: .npy, 16-bit PNG, .npz sequences or folders of them.
+  sim       Data sets from the simulated world (needs the ``sim`` extra): ``sim depth``, ``sim flights``,
+            ``sim drones``.
 """
 
 from __future__ import annotations
@@ -85,6 +87,101 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, e.g. 320x240, got {text!r}") from None
+    return w, h
+
+
+def _sim_camera(args: argparse.Namespace):
+    from .sim import CameraConfig
+
+    w, h = args.size
+    return CameraConfig(width=w, height=h, hfov_deg=args.hfov)
+
+
+def _cmd_sim_depth(args: argparse.Namespace) -> int:
+    from .sim import write_depth_set
+
+    splits = {"train": args.train, "val": args.val, "test": args.test}
+    with tqdm(total=sum(splits.values()), desc="sim depth", unit="view") as bar:
+        meta = write_depth_set(args.out, splits=splits, seed=args.seed, camera=_sim_camera(args),
+                               views_per_scene=args.views_per_scene, progress=bar.update)
+    print(f"wrote {sum(meta['splits'].values())} RGB + depth pairs ({', '.join(f'{k} {v}' for k, v in splits.items())}) to {args.out}")
+    return 0
+
+
+def _cmd_sim_flights(args: argparse.Namespace) -> int:
+    from .sim import CATEGORIES, write_flights
+    from .sim.datasets import flight_frame_count
+
+    cats = tuple(args.categories) if args.categories else CATEGORIES
+    total = flight_frame_count(args.per_category, cats, args.seed, args.fps, args.corridor)
+    with tqdm(total=total, desc="sim flights", unit="frame") as bar:
+        summary = write_flights(args.out, per_category=args.per_category, categories=cats, seed=args.seed,
+                                camera=_sim_camera(args), fps=args.fps, corridor_distance=args.corridor, progress=bar.update)
+    for m in summary:
+        print(f"{m['sequence']:<22} {m['frames']:>4} frames  {m['frames_with_obstacle']:>4} with an obstacle ahead  "
+              f"{'POTENTIAL COLLISION' if m['potential_collision'] else 'clear'}")
+    print(f"{len(summary)} sequences in {args.out}")
+    return 0
+
+
+def _cmd_sim_drones(args: argparse.Namespace) -> int:
+    from .sim import LidarConfig, write_drone_set
+
+    lidar = LidarConfig.preset(args.lidar, max_range=args.lidar_range, range_noise_std=args.lidar_noise,
+                               dropout=args.lidar_dropout)
+    with tqdm(total=args.count, desc="sim drones", unit="image") as bar:
+        write_drone_set(args.out, count=args.count, seed=args.seed, camera=_sim_camera(args), lidar=lidar,
+                        views_per_scene=args.views_per_scene, distance=tuple(args.distance), progress=bar.update)
+    labelled = sum(1 for f in (args.out / "labels").glob("*.txt") if f.read_text().strip())
+    print(f"wrote {args.count} images ({labelled} with a visible target), LiDAR, sparse depth and YOLO labels to {args.out}")
+    return 0
+
+
+def _add_sim(sub: argparse._SubParsersAction) -> None:
+    sim = sub.add_parser("sim", help="write data sets from the simulated world (MuJoCo; needs the sim extra)")
+    simsub = sim.add_subparsers(dest="sim_command", required=True)
+
+    def common(p: argparse.ArgumentParser, out: str, size: str = "320x240") -> None:
+        p.add_argument("--out", type=Path, default=Path(out), help="output folder (default: %(default)s)")
+        p.add_argument("--seed", type=int, default=0, help="seed; the same seed writes the same files (default: %(default)s)")
+        p.add_argument("--size", type=_size, default=_size(size), help=f"image WIDTHxHEIGHT (default: {size})")
+        p.add_argument("--hfov", type=float, default=82.6, help="horizontal field of view, degrees (default: the Tello's %(default)s)")
+
+    d = simsub.add_parser("depth", help="RGB + depth (uint16 mm PNG) pairs in seeded splits")
+    common(d, "sim-depth")
+    d.add_argument("--train", type=int, default=40, help="training views (default: %(default)s)")
+    d.add_argument("--val", type=int, default=8, help="validation views (default: %(default)s)")
+    d.add_argument("--test", type=int, default=8, help="test views (default: %(default)s)")
+    d.add_argument("--views-per-scene", type=int, default=8, help="views rendered per random room (default: %(default)s)")
+    d.set_defaults(func=_cmd_sim_depth)
+
+    f = simsub.add_parser("flights", help="flight sequences in SPEC §8's categories with per-frame labels")
+    common(f, "sim-flights")
+    f.add_argument("--per-category", type=int, default=2, help="sequences per category (default: %(default)s)")
+    f.add_argument("--categories", nargs="+", choices=("static", "moving_hover", "moving_flying", "walls_windows"),
+                   help="categories to write (default: all four)")
+    f.add_argument("--fps", type=float, default=10.0, help="frames per second of flight (default: %(default)s)")
+    f.add_argument("--corridor", type=float, default=1.5, help="forward corridor length for the labels, m (default: %(default)s)")
+    f.set_defaults(func=_cmd_sim_flights)
+
+    r = simsub.add_parser("drones", help="drone-detection set: RGB, LiDAR, sparse depth, YOLO labels, distances")
+    common(r, "sim-drones")
+    r.add_argument("--count", type=int, default=40, help="images (default: %(default)s)")
+    r.add_argument("--views-per-scene", type=int, default=4, help="views per random room (default: %(default)s)")
+    r.add_argument("--distance", type=float, nargs=2, default=(1.5, 12.0), metavar=("MIN", "MAX"),
+                   help="target distance range, m (default: 1.5 12)")
+    r.add_argument("--lidar", choices=("16x900", "32x1024", "64x2048"), default="32x1024", help="beam pattern (default: %(default)s)")
+    r.add_argument("--lidar-range", type=float, default=60.0, help="LiDAR maximum range, m (default: %(default)s)")
+    r.add_argument("--lidar-noise", type=float, default=0.01, help="range noise std, m (default: %(default)s)")
+    r.add_argument("--lidar-dropout", type=float, default=0.05, help="share of returns lost (default: %(default)s)")
+    r.set_defaults(func=_cmd_sim_drones)
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="fastobstacle", description="Real-time obstacle detection for small drones.")
     ap.add_argument("--version", action="version", version=f"fastobstacle {__version__}")
@@ -106,6 +203,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="16-bit PNG units per metre (default: %(default)s, i.e. millimetres)")
     det.add_argument("--no-images", action="store_true", help="write only summary.jsonl")
     det.set_defaults(func=_cmd_detect)
+
+    _add_sim(sub)
     return ap
 
 
@@ -114,6 +213,10 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     try:
         return int(args.func(args) or 0)
+    except ImportError as exc:
+        # The sim subcommands need the optional extra; say so instead of a traceback.
+        print(f"fastobstacle: error: {exc} (pip install 'fastobstacle[sim]')", file=sys.stderr)
+        return 2
     except (ValueError, TypeError, OSError) as exc:
         print(f"fastobstacle: error: {exc}", file=sys.stderr)
         return 2

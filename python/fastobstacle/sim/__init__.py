@@ -1,0 +1,40 @@
+"""fastobstacle.sim: a simulated world to test against, on MuJoCo (``pip install 'fastobstacle[sim]'``).
+
+Scenes (rooms like the paper's 7.2 m lab, SPEC §8's boxes, furniture, pillars, walls with doors and
+windows, moving obstacles, a quadrotor target) are seeded values; a :class:`World` compiles one and renders
+RGB and metric z-depth from a pinhole camera (the Tello's 82.6° by default), a :class:`Lidar` casts beams
+with ``mj_multiRay``, and :mod:`.labels` gives ground truth from the geometry::
+
+    from fastobstacle import sim
+    scene = sim.random_scene(seed=7, target=True)
+    with sim.World(scene, sim.CameraConfig(320, 240)) as world:
+        world.set_ego((1.0, 0.0, 1.0), yaw=0.0)
+        frame = world.render(segmentation=True)      # frame.rgb, frame.depth (metres), frame.geom
+        box = sim.target_box(world, frame)            # projected 0.6 × 1.0 × 0.3 m box, visibility
+        ahead = sim.corridor(world, distance=1.5)     # is something in the forward corridor?
+        scan = sim.Lidar(world, sim.LidarConfig.preset("32x1024")).scan()
+
+Rendering is headless: importing this package sets ``MUJOCO_GL=egl`` (or ``osmesa`` when only OSMesa is
+installed) before it imports ``mujoco``, unless you set ``MUJOCO_GL`` yourself. Import it before ``mujoco``.
+"""
+
+from . import _gl  # noqa: F401  (must run before anything imports mujoco)
+from .datasets import (CATEGORIES, Flight, Trajectory, depth_to_png, fly, make_flight, sparse_depth,  # noqa: E402
+                       write_depth_set, write_drone_set, write_flights)
+from .generate import mover, random_free_pose, random_lights, random_obstacles, random_partition, random_room, random_scene  # noqa: E402
+from .geometry import TELLO_HFOV_DEG, CameraConfig, invert, rpy_matrix, transform  # noqa: E402
+from .labels import CorridorLabel, TargetLabel, box_corners, corridor, target_box  # noqa: E402
+from .lidar import Lidar, LidarConfig, LidarScan  # noqa: E402
+from .scene import (TARGET_BOX, Light, Obstacle, Opening, Part, Path, Room, Scene, box, build_mjcf, chair,  # noqa: E402
+                    field_test_box, pillar, quadrotor, shelf, table, tall_object, valley, wall)
+from .world import Frame, Poses, World  # noqa: E402
+
+__all__ = [
+    "CATEGORIES", "TARGET_BOX", "TELLO_HFOV_DEG", "CameraConfig", "CorridorLabel", "Flight", "Frame", "Lidar",
+    "LidarConfig", "LidarScan", "Light", "Obstacle", "Opening", "Part", "Path", "Poses", "Room", "Scene",
+    "TargetLabel", "Trajectory", "World", "box", "box_corners", "build_mjcf", "chair", "corridor", "depth_to_png",
+    "field_test_box", "fly", "invert", "make_flight", "mover", "pillar", "quadrotor", "random_free_pose",
+    "random_lights", "random_obstacles", "random_partition", "random_room", "random_scene", "rpy_matrix", "shelf",
+    "sparse_depth", "table", "tall_object", "target_box", "transform", "valley", "wall", "write_depth_set",
+    "write_drone_set", "write_flights",
+]

@@ -1,0 +1,474 @@
+"""Labelled data sets written from simulated worlds. Each writer is seeded: the same arguments write the
+same bytes. They report progress through an optional ``progress(n)`` callback (the CLI passes a tqdm bar's
+``update``), and log, never print.
+
+- :func:`write_depth_set`: RGB PNG + depth PNG (uint16 millimetres, 0 = no depth) per view, in splits whose
+  scenes come from independent seed streams (adding training views never changes the test split).
+- :func:`write_flights`: flight sequences in the categories of SPEC §8 with per-frame corridor labels.
+- :func:`write_drone_set`: RGB, LiDAR points, sparse depth from the LiDAR, YOLO labels and target distances.
+
+Depth PNGs hold ``round(z · 1000)``, clipped to 1..65535, with 0 where the camera saw nothing (never the
+case in the package's closed rooms).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import zlib
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from .._core import InvalidInputError
+from .generate import as_rng, mover, random_free_pose, random_lights, random_obstacles, random_room, random_scene
+from .geometry import CameraConfig, apply
+from .labels import corridor, target_box
+from .lidar import Lidar, LidarConfig
+from .scene import Opening, Room, Scene, field_test_box, quadrotor, table, tall_object, valley, wall
+from .textures import random_spec
+from .world import World
+
+log = logging.getLogger("fastobstacle.sim")
+
+Progress = Callable[[int], object] | None
+
+#: Flight categories (SPEC §8).
+CATEGORIES = ("static", "moving_hover", "moving_flying", "walls_windows")
+
+
+def depth_to_png(depth: np.ndarray) -> np.ndarray:
+    """Metres → uint16 millimetres; 0 for no depth (inf, NaN, ≤ 0)."""
+    d = np.asarray(depth, dtype=np.float64)
+    ok = np.isfinite(d) & (d > 0)
+    mm = np.where(ok, np.clip(np.rint(d * 1000.0), 1, 65535), 0)
+    return mm.astype(np.uint16)
+
+
+def _write_rgb(path: Path, rgb: np.ndarray) -> None:
+    if not cv2.imwrite(str(path), np.ascontiguousarray(rgb[..., ::-1])):
+        raise OSError(f"cannot write {path}")
+
+
+def _write_u16(path: Path, img: np.ndarray) -> None:
+    if not cv2.imwrite(str(path), img):
+        raise OSError(f"cannot write {path}")
+
+
+def split_rng(seed: int, split: str) -> np.random.Generator:
+    """The generator of one split: an independent stream per (seed, split name)."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), zlib.crc32(split.encode())]))
+
+
+def _camera_dict(camera: CameraConfig) -> dict:
+    fx, fy, cx, cy = camera.intrinsics
+    return {"width": camera.width, "height": camera.height, "fx": fx, "fy": fy, "cx": cx, "cy": cy,
+            "hfov_deg": camera.hfov_deg, "znear": camera.znear, "zfar": camera.zfar,
+            "pixel_convention": "pixel (row, col) covers u in [col, col+1), v in [row, row+1)"}
+
+
+def _check_count(name: str, v: object) -> int:
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
+        raise InvalidInputError(f"{name}: expected an integer ≥ 0, got {v!r}")
+    return int(v)
+
+
+# ------------------------------------------------------------------------------------------------ depth set
+
+def write_depth_set(out: str | Path, *, splits: dict[str, int] | None = None, seed: int = 0,
+                    camera: CameraConfig | None = None, views_per_scene: int = 8, progress: Progress = None) -> dict:
+    """RGB + metric depth pairs from random rooms. Layout::
+
+        out/meta.json                       camera, seed, splits, depth encoding
+        out/<split>/rgb/000000.png          RGB
+        out/<split>/depth/000000.png        uint16 millimetres
+        out/<split>/frames.jsonl            per view: scene seed, poses
+
+    Returns the contents of ``meta.json``."""
+    splits = {"train": 40, "val": 8, "test": 8} if splits is None else dict(splits)
+    for k, v in splits.items():
+        _check_count(f"splits[{k!r}]", v)
+    camera = CameraConfig() if camera is None else camera
+    vps = _check_count("views_per_scene", views_per_scene)
+    if vps < 1:
+        raise InvalidInputError("views_per_scene: must be ≥ 1")
+    out = Path(out)
+    meta = {"kind": "depth", "seed": int(seed), "splits": splits, "views_per_scene": vps, "camera": _camera_dict(camera),
+            "depth_png": "uint16 millimetres of z-depth, 0 = none"}
+    for split, count in splits.items():
+        rng = split_rng(seed, split)
+        d = out / split
+        (d / "rgb").mkdir(parents=True, exist_ok=True)
+        (d / "depth").mkdir(parents=True, exist_ok=True)
+        with open(d / "frames.jsonl", "w", encoding="utf-8") as index:
+            i = 0
+            while i < count:
+                scene_seed = int(rng.integers(2**31))
+                scene = random_scene(scene_seed)
+                view_rng = np.random.default_rng(scene_seed + 1)
+                with World(scene, camera) as world:
+                    for _ in range(min(vps, count - i)):
+                        pos, yaw = random_free_pose(view_rng, scene)
+                        pitch = float(view_rng.uniform(-0.25, 0.25))
+                        world.set_ego(pos, yaw=yaw, pitch=pitch)
+                        frame = world.render()
+                        name = f"{i:06d}"
+                        _write_rgb(d / "rgb" / f"{name}.png", frame.rgb)
+                        _write_u16(d / "depth" / f"{name}.png", depth_to_png(frame.depth))
+                        index.write(json.dumps({"frame": name, "scene_seed": scene_seed, "poses": frame.poses.to_dict()}) + "\n")
+                        i += 1
+                        if progress:
+                            progress(1)
+        log.info("depth set: %d views in %s", count, d)
+    (out / "meta.json").write_text(json.dumps(meta, indent=2))
+    return meta
+
+
+# ------------------------------------------------------------------------------------------------ flights
+
+@dataclass(frozen=True)
+class Trajectory:
+    """The ego drone's path: positions and yaws at times, linearly interpolated (held after the end)."""
+
+    times: tuple[float, ...]
+    positions: tuple[tuple[float, float, float], ...]
+    yaws: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        if not (len(self.times) == len(self.positions) == len(self.yaws) >= 1):
+            raise InvalidInputError("times, positions, yaws: need the same length ≥ 1")
+        if any(b <= a for a, b in zip(self.times, self.times[1:])):
+            raise InvalidInputError("times: must increase")
+
+    @classmethod
+    def hover(cls, position, yaw: float = 0.0) -> Trajectory:
+        return cls((0.0,), (tuple(position),), (yaw,))
+
+    @classmethod
+    def line(cls, start, end, speed: float, yaw: float | None = None) -> Trajectory:
+        s, e = np.asarray(start, float), np.asarray(end, float)
+        dur = float(np.linalg.norm(e - s)) / speed
+        if yaw is None:
+            yaw = math.atan2(e[1] - s[1], e[0] - s[0])
+        return cls((0.0, dur), (tuple(s), tuple(e)), (yaw, yaw))
+
+    def pose(self, t: float) -> tuple[np.ndarray, float]:
+        ts = np.asarray(self.times)
+        p = np.asarray(self.positions)
+        if len(ts) == 1 or t <= ts[0]:
+            return p[0].copy(), self.yaws[0]
+        if t >= ts[-1]:
+            return p[-1].copy(), self.yaws[-1]
+        i = int(np.searchsorted(ts, t, side="right") - 1)
+        a = (t - ts[i]) / (ts[i + 1] - ts[i])
+        return p[i] + a * (p[i + 1] - p[i]), self.yaws[i] + a * (self.yaws[i + 1] - self.yaws[i])
+
+
+@dataclass(frozen=True)
+class Flight:
+    """One scripted flight: a scene, the ego trajectory, its category and what the script intended
+    (``intended_collision``: the scenario was built to put something in the path)."""
+
+    category: str
+    scene: Scene
+    trajectory: Trajectory
+    duration: float
+    intended_collision: bool
+
+
+def make_flight(category: str, seed: int | np.random.Generator, *, altitude: float = 0.9, clearance: float = 1.5) -> Flight:
+    """A flight of one SPEC §8 category in the lab (or, sometimes, a room of another size).
+
+    ``clearance`` is the corridor distance the script plans for: flights end that far (plus a margin) short of
+    the room's end wall, so only the scenario's own obstacle can come into the corridor, and a scenario built
+    "not on a collision course" keeps its obstacle out of a corridor that long."""
+    if category not in CATEGORIES:
+        raise InvalidInputError(f"category: expected one of {CATEGORIES}, got {category!r}")
+    rng = as_rng(seed)
+    room = Room.lab(floor_texture="tiles", wall_texture="noise") if rng.random() < 0.7 else random_room(rng, lab_share=0.0)
+    room = Room(max(room.length, 6.0), max(room.width, 3.0), max(room.height, 2.0), room.floor_texture, room.wall_texture, room.ceiling_texture)
+    lights = random_lights(rng, room)
+    collide = bool(rng.random() < 0.5)
+    start = (0.4, 0.0, altitude)
+    clear = [(0.4, 0.0, 0.5)]
+    obstacles: list = []
+    if category == "static":
+        # Low enough that even the paper's 75 cm box blocks the corridor when it stands in the path.
+        altitude = float(rng.uniform(0.5, 0.7))
+        start = (0.4, 0.0, altitude)
+        x = float(rng.uniform(2.5, room.length - 1.0))
+        y = float(rng.uniform(-0.1, 0.1)) if collide else float(rng.choice([-1, 1]) * rng.uniform(0.9, room.width / 2 - 0.45))
+        kind = int(rng.integers(5))
+        tex = random_spec(rng)
+        if kind == 0:
+            main = field_test_box("main", (x, y), "60x50x75", texture=tex, yaw=float(rng.uniform(-0.5, 0.5)))
+        elif kind == 1:
+            main = field_test_box("main", (x, y), "60x40x80", texture=tex, yaw=float(rng.uniform(-0.5, 0.5)))
+        elif kind == 2:
+            main = tall_object("main", (x, y), height=1.2, texture=tex)
+        elif kind == 3:
+            main = valley("main", (x, y), gap=0.45, height=1.0, texture=tex)
+        else:
+            main = table("main", (x, y), yaw=float(rng.uniform(-0.5, 0.5)), texture=tex)
+        obstacles.append(main)
+        others = random_obstacles(rng, room, int(rng.integers(1, 4)), keep_clear=[(0.4, 0.0, 0.5), (x, y, 1.0)], prefix="clutter")
+        obstacles.extend(o for o in others if _off_path(o, 0.7))
+        end_x = room.length - clearance - 0.3
+        if collide:  # the pilot stops in front of it
+            end_x = min(end_x, x - 0.8)
+        traj = Trajectory.line(start, (end_x, 0.0, altitude), speed=0.5)
+        duration = traj.times[-1]
+    elif category in ("moving_hover", "moving_flying"):
+        flying = category == "moving_flying"
+        speed = float(rng.uniform(0.6, 1.2))
+        span = room.width / 2 - 0.3
+        t_cross = span / speed  # the mover starts at one side wall and crosses y = 0 then
+        if flying:
+            traj = Trajectory.line(start, (start[0] + 1.4, 0.0, altitude), speed=0.35)
+            duration = traj.times[-1]
+        else:
+            traj = Trajectory.hover(start)
+            duration = 6.0
+        x_at_cross = traj.pose(t_cross)[0][0]
+        half = 0.2
+        if collide:
+            # Its near face passes 0.6–1.1 m ahead: inside a 1.5 m corridor when it crosses the path.
+            x, z = x_at_cross + float(rng.uniform(0.6, 1.1)) + half, altitude
+        elif rng.random() < 0.5 and room.height >= altitude + 1.0:
+            x, z = x_at_cross + float(rng.uniform(0.6, 1.1)) + half, altitude + 0.7  # passes above the path
+        else:
+            x, z = traj.positions[-1][0] + clearance + half + float(rng.uniform(0.3, 1.0)), altitude  # beyond reach
+        obstacles.append(mover("mover", (x, -span, z), (x, span, z), speed=speed, size=(2 * half, 2 * half, 2 * half)))
+        if rng.random() < 0.5:
+            obstacles.extend(o for o in random_obstacles(rng, room, 2, keep_clear=[(0.4, 0.0, 0.5), (x, 0.0, 1.2)], prefix="clutter")
+                             if _off_path(o, 0.9))
+    else:  # walls_windows
+        xw = float(rng.uniform(3.0, room.length - clearance - 1.4))
+        kind = int(rng.integers(5))
+        if kind == 0:
+            ops: tuple[Opening, ...] = ()
+            collide = True
+        elif kind in (1, 2):  # a window with a pane (an obstacle, SPEC §8) or an open one (a way through)
+            ops = (Opening("window", room.width / 2, 1.2, altitude - 0.5, altitude + 0.5, fill=(kind == 1)),)
+            collide = kind == 1
+        else:  # a closed door or an open doorway
+            ops = (Opening("door", room.width / 2, 1.0, 0.0, min(2.0, room.height - 0.05), fill=(kind == 3)),)
+            collide = kind == 3
+        obstacles.append(wall("partition", (xw, room.width / 2), (xw, -room.width / 2), height=room.height, openings=ops,
+                              texture="photo:brick" if rng.random() < 0.5 else "bricks"))
+        end_x = xw - 0.3 if collide else xw + 1.0
+        traj = Trajectory.line(start, (end_x, 0.0, altitude), speed=0.5)
+        duration = traj.times[-1]
+    scene = Scene(room=room, obstacles=tuple(obstacles), lights=lights, seed=int(rng.integers(2**31)),
+                  ambient=float(rng.uniform(0.2, 0.4)))
+    return Flight(category, scene, traj, float(duration), collide)
+
+
+def _off_path(ob, half_width: float) -> bool:
+    """True if no part of ``ob`` comes within ``half_width`` of the line y = 0 (the flight path)."""
+    c, s = math.cos(ob.yaw), math.sin(ob.yaw)
+    for p in ob.parts:
+        py = ob.position[1] + s * p.pos[0] + c * p.pos[1]
+        if abs(py) - math.hypot(p.size[0], p.size[1]) / 2 < half_width:
+            return False
+    return True
+
+
+def fly(flight: Flight, camera: CameraConfig, *, fps: float = 10.0, corridor_distance: float = 1.5,
+        corridor_width: float = 0.6, corridor_height: float = 0.4):
+    """Yields ``(t, frame, corridor_label)`` along a flight."""
+    n = int(math.floor(flight.duration * fps)) + 1
+    with World(flight.scene, camera) as world:
+        for k in range(n):
+            t = k / fps
+            pos, yaw = flight.trajectory.pose(t)
+            world.set_time(t)
+            world.set_ego(pos, yaw=yaw)
+            frame = world.render()
+            yield t, frame, corridor(world, corridor_distance, width=corridor_width, height=corridor_height)
+
+
+def write_flights(out: str | Path, *, per_category: int = 2, categories: tuple[str, ...] = CATEGORIES, seed: int = 0,
+                  camera: CameraConfig | None = None, fps: float = 10.0, corridor_distance: float = 1.5,
+                  progress: Progress = None) -> list[dict]:
+    """Flight sequences with per-frame labels. Layout::
+
+        out/index.jsonl                            one line per sequence (category, frames, verdict)
+        out/<category>/<nnn>/rgb/000000.png, depth/000000.png
+        out/<category>/<nnn>/labels.jsonl          per frame: t, ego pose, corridor label
+        out/<category>/<nnn>/scene.json            the scene, trajectory and camera
+
+    A sequence's ``potential_collision`` is true if any frame has an obstacle in the corridor (the paper's
+    per-flight verdict compares against this)."""
+    per = _check_count("per_category", per_category)
+    for c in categories:
+        if c not in CATEGORIES:
+            raise InvalidInputError(f"categories: {c!r} is not one of {CATEGORIES}")
+    if not (math.isfinite(fps) and fps > 0):
+        raise InvalidInputError(f"fps: must be > 0, got {fps}")
+    camera = CameraConfig() if camera is None else camera
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    summaries = []
+    with open(out / "index.jsonl", "w", encoding="utf-8") as index:
+        for category in categories:
+            rng = split_rng(seed, category)
+            for s in range(per):
+                flight = make_flight(category, int(rng.integers(2**31)), clearance=corridor_distance)
+                d = out / category / f"{s:03d}"
+                (d / "rgb").mkdir(parents=True, exist_ok=True)
+                (d / "depth").mkdir(parents=True, exist_ok=True)
+                n_obst = 0
+                n = 0
+                with open(d / "labels.jsonl", "w", encoding="utf-8") as labels:
+                    for t, frame, lab in fly(flight, camera, fps=fps, corridor_distance=corridor_distance):
+                        name = f"{n:06d}"
+                        _write_rgb(d / "rgb" / f"{name}.png", frame.rgb)
+                        _write_u16(d / "depth" / f"{name}.png", depth_to_png(frame.depth))
+                        T = frame.poses.T_world_from_body
+                        rec = {"frame": name, "t": round(t, 6), "ego_position": np.round(T[:3, 3], 6).tolist(),
+                               "ego_yaw": round(math.atan2(T[1, 0], T[0, 0]), 6), **lab.to_dict()}
+                        labels.write(json.dumps(rec) + "\n")
+                        n_obst += lab.obstacle
+                        n += 1
+                        if progress:
+                            progress(1)
+                meta = {"category": category, "sequence": f"{category}/{s:03d}", "frames": n, "fps": fps,
+                        "frames_with_obstacle": n_obst, "potential_collision": n_obst > 0,
+                        "intended_collision": flight.intended_collision, "corridor_distance": corridor_distance}
+                (d / "scene.json").write_text(json.dumps({"scene": flight.scene.to_dict(), "trajectory": asdict(flight.trajectory),
+                                                          "duration": flight.duration, "camera": _camera_dict(camera), **meta}, indent=1))
+                index.write(json.dumps(meta) + "\n")
+                summaries.append(meta)
+                log.info("flight %s: %d frames, %d with an obstacle ahead", meta["sequence"], n, n_obst)
+    return summaries
+
+
+def flight_frame_count(per_category: int, categories: tuple[str, ...], seed: int, fps: float,
+                       corridor_distance: float = 1.5) -> int:
+    """How many frames :func:`write_flights` will write (for a progress bar's total)."""
+    total = 0
+    for category in categories:
+        rng = split_rng(seed, category)
+        for _ in range(per_category):
+            f = make_flight(category, int(rng.integers(2**31)), clearance=corridor_distance)
+            total += int(math.floor(f.duration * fps)) + 1
+    return total
+
+
+# ------------------------------------------------------------------------------------------------ drone set
+
+def sparse_depth(points_lidar: np.ndarray, T_camera_from_lidar: np.ndarray, camera: CameraConfig) -> np.ndarray:
+    """LiDAR points projected into the camera, nearest point per pixel (float32 metres, 0 = no sample).
+
+    Pixel ``(row, col)`` covers ``u ∈ [col, col + 1)`` (the sim's convention), i.e. ``rounding="floor"``."""
+    try:
+        from .. import Pinhole, project_points  # type: ignore[attr-defined]
+    except ImportError:
+        return _zbuffer_numpy(points_lidar, T_camera_from_lidar, camera)
+    return project_points(np.ascontiguousarray(points_lidar, dtype=np.float32), T_camera_from_lidar,
+                          camera.pinhole(), rounding="floor", min_depth=0.0)
+
+
+def _zbuffer_numpy(points_lidar: np.ndarray, T_camera_from_lidar: np.ndarray, camera: CameraConfig) -> np.ndarray:
+    """Private NumPy z-buffer for when ``fastobstacle.project_points`` is not available."""
+    p = apply(np.asarray(T_camera_from_lidar, dtype=np.float64), points_lidar)
+    fx, fy, cx, cy = camera.intrinsics
+    ok = np.all(np.isfinite(p), axis=1) & (p[:, 2] > 0)
+    p = p[ok]
+    col = np.floor(fx * p[:, 0] / p[:, 2] + cx)
+    row = np.floor(fy * p[:, 1] / p[:, 2] + cy)
+    inside = (col >= 0) & (col < camera.width) & (row >= 0) & (row < camera.height)
+    flat = (row[inside] * camera.width + col[inside]).astype(np.int64)
+    z = p[inside, 2]
+    depth = np.full(camera.width * camera.height, np.inf)
+    np.minimum.at(depth, flat, z)
+    depth[~np.isfinite(depth)] = 0.0
+    return depth.astype(np.float32).reshape(camera.height, camera.width)
+
+
+def _place_target(rng: np.random.Generator, world: World, room: Room, cam_T: np.ndarray, camera: CameraConfig,
+                  distance: tuple[float, float]) -> tuple[np.ndarray, float] | None:
+    fx, fy, cx, cy = camera.intrinsics
+    for _ in range(50):
+        u = rng.uniform(0.1, 0.9) * camera.width
+        v = rng.uniform(0.1, 0.9) * camera.height
+        r = rng.uniform(*distance)
+        ray = np.array([(u - cx) / fx, (v - cy) / fy, 1.0])
+        p_cam = ray / np.linalg.norm(ray) * r
+        p = apply(cam_T, p_cam[None])[0]
+        if room.contains(p, margin=0.55):
+            return p, float(rng.uniform(-math.pi, math.pi))
+    return None
+
+
+def write_drone_set(out: str | Path, *, count: int = 40, seed: int = 0, camera: CameraConfig | None = None,
+                    lidar: LidarConfig | None = None, views_per_scene: int = 4, distance: tuple[float, float] = (1.5, 12.0),
+                    progress: Progress = None) -> dict:
+    """Images of a quadrotor target with LiDAR, sparse depth and YOLO labels. Layout::
+
+        out/calib.json              camera intrinsics, T_camera_from_lidar, LiDAR pattern
+        out/images/000000.png       RGB
+        out/lidar/000000.npy        (N, 3) float32 points in the LiDAR frame (x forward, y left, z up)
+        out/sparse/000000.png       uint16 mm: the LiDAR points projected into the camera, 0 = no sample
+        out/labels/000000.txt       YOLO: "0 cx cy w h" normalised (empty when the target is not visible)
+        out/meta.jsonl              per frame: target distance (m), box (pixels), visible pixels, poses
+
+    Rooms here run up to 30 m long so the target can be far away."""
+    n = _check_count("count", count)
+    camera = CameraConfig() if camera is None else camera
+    lidar = LidarConfig.preset("32x1024", max_range=60.0) if lidar is None else lidar
+    out = Path(out)
+    for sub in ("images", "lidar", "sparse", "labels"):
+        (out / sub).mkdir(parents=True, exist_ok=True)
+    rng = split_rng(seed, "drones")
+    i = 0
+    T_cl = None
+    with open(out / "meta.jsonl", "w", encoding="utf-8") as meta:
+        while i < n:
+            scene_rng = np.random.default_rng(int(rng.integers(2**31)))
+            if scene_rng.random() < 0.5:
+                room = Room(float(scene_rng.uniform(12, 30)), float(scene_rng.uniform(6, 16)), float(scene_rng.uniform(3, 8)),
+                            random_room(scene_rng).floor_texture, random_room(scene_rng).wall_texture, None)
+            else:
+                room = random_room(scene_rng)
+            base = random_scene(scene_rng, room=room, n_obstacles=(2, 7), partition_share=0.0)
+            target = quadrotor("target", (room.length / 2, 0.0, room.height / 2), movable=True)
+            scene = base.with_obstacles(target)
+            with World(scene, camera) as world:
+                sensor = Lidar(world, lidar)
+                for _ in range(min(views_per_scene, n - i)):
+                    pos, yaw = random_free_pose(scene_rng, scene, z=(0.6, min(2.5, room.height - 0.4)))
+                    world.set_ego(pos, yaw=yaw, pitch=float(scene_rng.uniform(-0.1, 0.1)))
+                    cam_T = world.poses().T_world_from_camera
+                    placed = _place_target(scene_rng, world, room, cam_T, camera, distance)
+                    if placed is None:  # the room is too small in this direction: hide the target behind the camera
+                        placed = (apply(cam_T, np.array([[0.0, 0.0, -1.0]]))[0], 0.0)
+                    world.place("target", placed[0], placed[1])
+                    frame = world.render(depth=False, segmentation=True)
+                    label = target_box(world, frame)
+                    scan = sensor.scan(scene_rng)
+                    T_cl = scan.poses.T_camera_from_lidar
+                    sparse = sparse_depth(scan.points, T_cl, camera)
+                    name = f"{i:06d}"
+                    _write_rgb(out / "images" / f"{name}.png", frame.rgb)
+                    np.save(out / "lidar" / f"{name}.npy", scan.points)
+                    _write_u16(out / "sparse" / f"{name}.png", depth_to_png(sparse))
+                    line = label.yolo(camera.width, camera.height)
+                    (out / "labels" / f"{name}.txt").write_text("" if line is None else line + "\n")
+                    meta.write(json.dumps({"frame": name, "distance": round(label.distance, 6), "visible": label.visible,
+                                           "visible_pixels": label.visible_pixels, "truncated": label.truncated,
+                                           "box": None if label.box is None else [round(v, 4) for v in label.box],
+                                           "lidar_points": int(len(scan.points)), "poses": scan.poses.to_dict()}) + "\n")
+                    i += 1
+                    if progress:
+                        progress(1)
+    calib = {"camera": _camera_dict(camera), "lidar": asdict(lidar),
+             "T_camera_from_lidar": None if T_cl is None else np.round(T_cl, 9).tolist(),
+             "yolo_classes": ["drone"], "target_box_m": [0.6, 1.0, 0.3], "seed": int(seed), "count": n}
+    (out / "calib.json").write_text(json.dumps(calib, indent=2))
+    return calib
