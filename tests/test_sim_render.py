@@ -179,3 +179,46 @@ def test_mujoco_gl_is_set_before_mujoco_loads_and_a_user_choice_is_kept():
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "glfw"
+
+
+def test_without_egl_the_osmesa_fallback_is_chosen():
+    # Make every EGL library unloadable before fastobstacle.sim looks for one.
+    code = (
+        "import ctypes, os\n"
+        "real = ctypes.CDLL\n"
+        "def fake(name, *a, **k):\n"
+        "    if 'EGL' in str(name): raise OSError(name)\n"
+        "    return real(name, *a, **k)\n"
+        "ctypes.CDLL = fake\n"
+        "from fastobstacle.sim import _gl\n"
+        "print(os.environ.get('MUJOCO_GL'), _gl._osmesa_available())\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], env=_env_without_gl(), capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    chosen, osmesa = out.stdout.split()
+    assert chosen == ("osmesa" if osmesa == "True" else "None")
+
+
+def test_osmesa_renders_the_same_bytes_as_egl(tmp_path):
+    from fastobstacle.sim import _gl
+
+    if not _gl._osmesa_available():
+        pytest.skip("libOSMesa is not installed (Debian: libosmesa6); the fallback cannot be rendered here")
+    code = (
+        "import sys, numpy as np\n"
+        "from fastobstacle import sim\n"
+        "scene = sim.random_scene(3, target=True)\n"
+        "with sim.World(scene, sim.CameraConfig(64, 48)) as w:\n"
+        "    w.set_ego((1.0, 0.0, 1.0)); f = w.render()\n"
+        "np.save(sys.argv[1], np.concatenate([f.rgb.ravel().astype(np.float32), f.depth.ravel()]))\n"
+    )
+    for backend in ("egl", "osmesa"):
+        env = _env_without_gl() | {"MUJOCO_GL": backend}
+        out = subprocess.run([sys.executable, "-c", code, str(tmp_path / f"{backend}.npy")], env=env,
+                             capture_output=True, text=True, timeout=120)
+        assert out.returncode == 0, out.stderr
+    a, b = np.load(tmp_path / "egl.npy"), np.load(tmp_path / "osmesa.npy")
+    n = 64 * 48 * 3
+    # Both are Mesa's llvmpipe here (bit-identical); a GPU's EGL may differ at edges, so compare with tolerances.
+    assert np.mean(np.abs(a[:n] - b[:n])) < 2.0
+    assert np.median(np.abs(a[n:] - b[n:]) / b[n:]) < 1e-5
