@@ -435,8 +435,11 @@ def build_mjcf(scene: Scene, camera: CameraConfig, *, ego_camera_offset: Vec3 = 
         seed = int(np.random.SeedSequence([scene.seed, variant, *base.encode()]).generate_state(1)[0])
         fname = f"tex{k}.png"
         assets[fname] = textures.encode_png(textures.texture(base, seed))
-        asset_xml.append(f'<texture name="tex{k}" type="2d" file="{fname}"/>'
-                         f'<material name="{mname}" texture="tex{k}" texuniform="true" texrepeat="1 1" specular="0.1" shininess="0.1"/>')
+        # A cube texture (the one image on every face) with texuniform="false" keeps the texture's density
+        # the same on every face of every size; a 2-d texture on a box is projected along the box's z and
+        # smears into streaks on vertical faces.
+        asset_xml.append(f'<texture name="tex{k}" type="cube" file="{fname}"/>'
+                         f'<material name="{mname}" texture="tex{k}" texuniform="false" specular="0.1" shininess="0.1"/>')
 
     a = scene.ambient
     # offsamples="0": no multisampling. A multisampled depth buffer is resolved by taking one sample, which
