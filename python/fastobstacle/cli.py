@@ -3,6 +3,7 @@
 Subcommands:
   demo      Algorithm 1 on the shipped depth sequence (the README's first command).
   detect    Algorithm 1 on depth maps you bring: .npy, 16-bit PNG, .npz sequences or folders of them.
+  darknet2onnx  Convert a Darknet YOLO (.cfg + .weights) to ONNX for fastobstacle.Detector.
   sim       Data sets from the simulated world (needs the ``sim`` extra): ``sim depth``, ``sim flights``,
             ``sim drones``.
 """
@@ -182,6 +183,56 @@ def _add_sim(sub: argparse._SubParsersAction) -> None:
     r.set_defaults(func=_cmd_sim_drones)
 
 
+def _cmd_eval_depth(args: argparse.Namespace) -> int:
+    from .depth_io import find_rgbd_pairs, read_rgbd_pair
+    from .depth_model import DepthModel
+    from .eval_depth import baselines, evaluate, format_table, write_json
+
+    if args.model is None:
+        model = DepthModel.default(threads=args.threads)
+    else:
+        size = tuple(args.input_size) if args.input_size else None
+        model = DepthModel.from_onnx(args.model, input_size=size, color=args.color, output=args.encoding, threads=args.threads)
+    sets: dict[str, tuple[list, int]] = {}
+    if args.data is not None:
+        pairs = find_rgbd_pairs(args.data)
+        if not pairs:
+            raise ValueError(f"data: no rgb/depth PNG pairs under {args.data}")
+        pairs = pairs[: args.max_images] if args.max_images else pairs
+        sets[str(args.data)] = ([read_rgbd_pair(r, d) for r, d in pairs], len(pairs))
+    if args.middlebury:
+        from .datasets import middlebury_motorcycle
+
+        sets["Middlebury 2014 Motorcycle (real)"] = ([middlebury_motorcycle()], 1)
+    if not sets:
+        raise ValueError("data: give --data DIR and/or --middlebury")
+    report = {}
+    for name, (samples, n) in sets.items():
+        predictors = {f"fastobstacle model ({Path(model.source).name})": lambda rgb: model.predict(rgb, color="rgb").depth}
+        if not args.no_baselines:
+            med = float(np.nanmedian(np.concatenate([d[np.isfinite(d)].ravel() for _, d in samples])))
+            predictors.update(baselines(med, camera_height=args.camera_height))
+        results = evaluate(samples, predictors, align=args.align, min_depth=args.min_depth, max_depth=args.max_depth, total=n)
+        report[name] = results
+        print(f"\n{name}: {n} image(s), align={args.align}\n")
+        print(format_table(results, swapped_rel=args.swapped_rel))
+    if args.json:
+        write_json(args.json, report, model=model.source, align=args.align, min_depth=args.min_depth, max_depth=args.max_depth)
+        print(f"\nwrote {args.json}")
+    return 0
+
+
+def _cmd_darknet2onnx(args: argparse.Namespace) -> int:
+    from . import darknet
+
+    net = darknet.to_onnx(args.cfg, args.weights, args.out, names=args.names, fuse_bn=not args.keep_batchnorm)
+    print(f"wrote {args.out}: input images [batch, {net.channels}, {net.height}, {net.width}] (RGB / 255"
+          f"{' + depth' if net.channels == 4 else ''}), output [batch, {net.n_rows}, {5 + net.num_classes}] "
+          f"(cx, cy, w, h in input pixels, objectness, {net.num_classes} class probabilities) from "
+          f"{len(net.heads)} YOLO heads")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="fastobstacle", description="Real-time obstacle detection for small drones.")
     ap.add_argument("--version", action="version", version=f"fastobstacle {__version__}")
@@ -204,6 +255,38 @@ def build_parser() -> argparse.ArgumentParser:
     det.add_argument("--no-images", action="store_true", help="write only summary.jsonl")
     det.set_defaults(func=_cmd_detect)
 
+    ev = sub.add_parser("eval", help="evaluations (depth, ...)")
+    evsub = ev.add_subparsers(dest="what", required=True)
+    ed = evsub.add_parser("depth", help="depth model metrics (SPEC §3) beside the paper's Table 1")
+    ed.add_argument("--data", type=Path, default=None, help="folder of rgb/depth PNG pairs (depth uint16 mm)")
+    ed.add_argument("--middlebury", action="store_true", help="also the real Middlebury 2014 Motorcycle pair (scikit-image)")
+    ed.add_argument("--model", type=Path, default=None, help="ONNX depth model (default: the shipped one)")
+    ed.add_argument("--encoding", default="metric", choices=["metric", "densedepth", "inverse", "relative_inverse"],
+                    help="output encoding of --model (default: %(default)s)")
+    ed.add_argument("--input-size", type=int, nargs=2, metavar=("H", "W"), default=None)
+    ed.add_argument("--color", choices=["rgb", "bgr"], default="rgb", help="channel order --model was trained on")
+    ed.add_argument("--align", choices=["none", "median", "scale_shift", "scale_shift_inverse"], default="none",
+                    help="align predictions to the ground truth first (for relative models)")
+    ed.add_argument("--swapped-rel", action="store_true", help="report the reference code's swapped REL, mean(|p-g|/p)")
+    ed.add_argument("--min-depth", type=float, default=0.1)
+    ed.add_argument("--max-depth", type=float, default=10.0)
+    ed.add_argument("--camera-height", type=float, default=1.0, help="floor-prior baseline's camera height (m)")
+    ed.add_argument("--no-baselines", action="store_true", help="skip the constant and floor-prior baselines")
+    ed.add_argument("--max-images", type=int, default=None)
+    ed.add_argument("--threads", type=int, default=2)
+    ed.add_argument("--json", type=Path, default=None, help="write the results as JSON")
+    ed.set_defaults(func=_cmd_eval_depth)
+
+    conv = sub.add_parser("darknet2onnx", help="convert a Darknet YOLO (.cfg + .weights) to ONNX")
+    conv.add_argument("cfg", type=Path, help="Darknet network description (.cfg)")
+    conv.add_argument("weights", type=Path, help="Darknet weights (.weights)")
+    conv.add_argument("out", type=Path, help="ONNX file to write")
+    conv.add_argument("--names", type=Path, default=None,
+                      help="class names, one a line (Darknet's .names); stored in the model's metadata")
+    conv.add_argument("--keep-batchnorm", action="store_true",
+                      help="keep BatchNormalization nodes instead of folding them into the convolutions")
+    conv.set_defaults(func=_cmd_darknet2onnx)
+
     _add_sim(sub)
     return ap
 
@@ -214,6 +297,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except ImportError as exc:
+        if args.command != "sim":
+            raise
         # The sim subcommands need the optional extra; say so instead of a traceback.
         print(f"fastobstacle: error: {exc} (pip install 'fastobstacle[sim]')", file=sys.stderr)
         return 2
