@@ -29,7 +29,7 @@ from .generate import as_rng, mover, random_free_pose, random_lights, random_obs
 from .geometry import CameraConfig, apply
 from .labels import corridor, target_box
 from .lidar import Lidar, LidarConfig
-from .scene import Opening, Room, Scene, field_test_box, quadrotor, table, tall_object, valley, wall
+from .scene import Obstacle, Opening, Room, Scene, field_test_box, quadrotor, table, tall_object, valley, wall
 from .textures import random_spec
 from .world import World
 
@@ -201,21 +201,32 @@ def make_flight(category: str, seed: int | np.random.Generator, *, altitude: flo
         altitude = float(rng.uniform(0.5, 0.7))
         start = (0.4, 0.0, altitude)
         x = float(rng.uniform(2.5, room.length - 1.0))
-        y = float(rng.uniform(-0.1, 0.1)) if collide else float(rng.choice([-1, 1]) * rng.uniform(0.9, room.width / 2 - 0.45))
         kind = int(rng.integers(5))
         tex = random_spec(rng)
-        if kind == 0:
-            main = field_test_box("main", (x, y), "60x50x75", texture=tex, yaw=float(rng.uniform(-0.5, 0.5)))
-        elif kind == 1:
-            main = field_test_box("main", (x, y), "60x40x80", texture=tex, yaw=float(rng.uniform(-0.5, 0.5)))
-        elif kind == 2:
-            main = tall_object("main", (x, y), height=1.2, texture=tex)
-        elif kind == 3:
-            main = valley("main", (x, y), gap=0.45, height=1.0, texture=tex)
+        yaw = float(rng.uniform(-0.5, 0.5))
+        if kind == 3 and not collide:
+            yaw = math.pi / 2  # beside the path the valley runs along it, or it would not fit in a 4 m room
+
+        def make(y: float) -> Obstacle:
+            if kind == 0:
+                return field_test_box("main", (x, y), "60x50x75", texture=tex, yaw=yaw)
+            if kind == 1:
+                return field_test_box("main", (x, y), "60x40x80", texture=tex, yaw=yaw)
+            if kind == 2:
+                return tall_object("main", (x, y), height=1.2, texture=tex, yaw=yaw)
+            if kind == 3:
+                return valley("main", (x, y), gap=0.45, height=1.0, texture=tex, yaw=yaw)
+            return table("main", (x, y), yaw=yaw, texture=tex)
+
+        if collide:
+            main = make(float(rng.uniform(-0.1, 0.1)))
         else:
-            main = table("main", (x, y), yaw=float(rng.uniform(-0.5, 0.5)), texture=tex)
+            # Clear of a 0.6 m wide corridor by 5 cm or more, and inside the room.
+            e = _lateral_extent(make(0.0))
+            lo, hi = 0.3 + e + 0.05, room.width / 2 - e - 0.02
+            main = make(float(rng.choice([-1, 1]) * rng.uniform(lo, max(lo, hi))))
         obstacles.append(main)
-        others = random_obstacles(rng, room, int(rng.integers(1, 4)), keep_clear=[(0.4, 0.0, 0.5), (x, y, 1.0)], prefix="clutter")
+        others = random_obstacles(rng, room, int(rng.integers(1, 4)), keep_clear=[(0.4, 0.0, 0.5), (x, main.position[1], 1.0)], prefix="clutter")
         obstacles.extend(o for o in others if _off_path(o, 0.7))
         end_x = room.length - clearance - 0.3
         if collide:  # the pilot stops in front of it
@@ -226,13 +237,15 @@ def make_flight(category: str, seed: int | np.random.Generator, *, altitude: flo
         flying = category == "moving_flying"
         speed = float(rng.uniform(0.6, 1.2))
         span = room.width / 2 - 0.3
-        t_cross = span / speed  # the mover starts at one side wall and crosses y = 0 then
         if flying:
             traj = Trajectory.line(start, (start[0] + 1.4, 0.0, altitude), speed=0.35)
             duration = traj.times[-1]
         else:
             traj = Trajectory.hover(start)
             duration = 6.0
+        # The mover starts from the side (at most at the side wall) so that it crosses y = 0 mid-flight.
+        reach = min(span, speed * duration / 2)
+        t_cross = reach / speed
         x_at_cross = traj.pose(t_cross)[0][0]
         half = 0.2
         if collide:
@@ -242,7 +255,7 @@ def make_flight(category: str, seed: int | np.random.Generator, *, altitude: flo
             x, z = x_at_cross + float(rng.uniform(0.6, 1.1)) + half, altitude + 0.7  # passes above the path
         else:
             x, z = traj.positions[-1][0] + clearance + half + float(rng.uniform(0.3, 1.0)), altitude  # beyond reach
-        obstacles.append(mover("mover", (x, -span, z), (x, span, z), speed=speed, size=(2 * half, 2 * half, 2 * half)))
+        obstacles.append(mover("mover", (x, -reach, z), (x, span, z), speed=speed, size=(2 * half, 2 * half, 2 * half)))
         if rng.random() < 0.5:
             obstacles.extend(o for o in random_obstacles(rng, room, 2, keep_clear=[(0.4, 0.0, 0.5), (x, 0.0, 1.2)], prefix="clutter")
                              if _off_path(o, 0.9))
@@ -266,6 +279,18 @@ def make_flight(category: str, seed: int | np.random.Generator, *, altitude: flo
     scene = Scene(room=room, obstacles=tuple(obstacles), lights=lights, seed=int(rng.integers(2**31)),
                   ambient=float(rng.uniform(0.2, 0.4)))
     return Flight(category, scene, traj, float(duration), collide)
+
+
+def _lateral_extent(ob: Obstacle) -> float:
+    """How far ``ob`` reaches from its origin across the flight direction (world y), exactly for its parts' boxes."""
+    c, s = math.cos(ob.yaw), math.sin(ob.yaw)
+    reach = 0.0
+    for p in ob.parts:
+        py = s * p.pos[0] + c * p.pos[1]
+        a = ob.yaw + p.yaw
+        half = abs(math.sin(a)) * p.size[0] / 2 + abs(math.cos(a)) * p.size[1] / 2
+        reach = max(reach, abs(py) + half)
+    return reach
 
 
 def _off_path(ob, half_width: float) -> bool:
