@@ -10,6 +10,7 @@ import pytest
 
 pytest.importorskip("mujoco")
 
+import fastobstacle as fo  # noqa: E402
 from fastobstacle import InvalidInputError, sim  # noqa: E402
 
 EMPTY_LAB = sim.Scene(room=sim.Room.lab(floor_texture=None, wall_texture=None))
@@ -134,5 +135,34 @@ def test_sparse_depth_matches_the_rendered_depth():
     rel = np.abs(sparse[have] - frame.depth[have]) / frame.depth[have]
     # A LiDAR point lies somewhere inside its pixel, the rendered depth is at the pixel's centre, and the
     # camera sits 8 cm from the LiDAR (so edges differ in what they occlude).
-    assert np.median(rel) < 0.005
+    # Measured here: median 0.0022 with rounding="floor" (the sim's convention), 0.0057 with "nearest".
+    assert np.median(rel) < 0.004
     assert np.mean(rel < 0.03) > 0.95
+
+
+def test_lidar_points_land_on_the_pixels_that_show_what_they_hit():
+    # Pixel convention check of the chain: a point projected with project_points(rounding="floor") lands in the
+    # pixel whose segmentation shows the geom the beam hit (edges aside, where camera and LiDAR see past a
+    # border from 8 cm apart).
+    scene = sim.random_scene(8, target=True)
+    cam = sim.CameraConfig(160, 120)
+    with sim.World(scene, cam) as w:
+        pos, yaw = sim.random_free_pose(np.random.default_rng(3), scene)
+        w.set_ego(pos, yaw=yaw)
+        frame = w.render(depth=False, segmentation=True)
+        scan = sim.Lidar(w, sim.LidarConfig.preset("32x1024")).scan()
+    proj = fo.project_points(scan.points, scan.poses.T_camera_from_lidar, cam.pinhole(), rounding="floor",
+                             return_index=True)
+    rows, cols = np.nonzero(proj.index >= 0)
+    assert len(rows) > 500
+    same = frame.geom[rows, cols] == scan.geom[proj.index[rows, cols]]
+    assert same.mean() > 0.95
+
+
+def test_camera_config_and_pinhole_round_trip():
+    p = fo.Pinhole.from_fov(82.6, 320, 240)
+    cam = sim.CameraConfig.from_pinhole(p)
+    assert cam.intrinsics == pytest.approx(sim.CameraConfig(320, 240).intrinsics)
+    assert cam.pinhole() == p
+    with pytest.raises(TypeError, match="camera"):
+        sim.CameraConfig.from_pinhole((1, 2, 3, 4))

@@ -25,6 +25,7 @@ import cv2
 import numpy as np
 
 from .._core import InvalidInputError
+from ..projection import project_points
 from .generate import as_rng, mover, random_free_pose, random_lights, random_obstacles, random_room, random_scene
 from .geometry import CameraConfig, apply
 from .labels import corridor, target_box
@@ -388,32 +389,12 @@ def flight_frame_count(per_category: int, categories: tuple[str, ...], seed: int
 # ------------------------------------------------------------------------------------------------ drone set
 
 def sparse_depth(points_lidar: np.ndarray, T_camera_from_lidar: np.ndarray, camera: CameraConfig) -> np.ndarray:
-    """LiDAR points projected into the camera, nearest point per pixel (float32 metres, 0 = no sample).
+    """LiDAR points projected into the camera with :func:`fastobstacle.project_points`, the nearest point per
+    pixel (float32 metres, 0 = no sample).
 
-    Pixel ``(row, col)`` covers ``u ∈ [col, col + 1)`` (the sim's convention), i.e. ``rounding="floor"``."""
-    try:
-        from .. import Pinhole, project_points  # type: ignore[attr-defined]
-    except ImportError:
-        return _zbuffer_numpy(points_lidar, T_camera_from_lidar, camera)
+    ``rounding="floor"`` because in the sim's convention pixel ``(row, col)`` covers ``u ∈ [col, col + 1)``."""
     return project_points(np.ascontiguousarray(points_lidar, dtype=np.float32), T_camera_from_lidar,
                           camera.pinhole(), rounding="floor", min_depth=0.0)
-
-
-def _zbuffer_numpy(points_lidar: np.ndarray, T_camera_from_lidar: np.ndarray, camera: CameraConfig) -> np.ndarray:
-    """Private NumPy z-buffer for when ``fastobstacle.project_points`` is not available."""
-    p = apply(np.asarray(T_camera_from_lidar, dtype=np.float64), points_lidar)
-    fx, fy, cx, cy = camera.intrinsics
-    ok = np.all(np.isfinite(p), axis=1) & (p[:, 2] > 0)
-    p = p[ok]
-    col = np.floor(fx * p[:, 0] / p[:, 2] + cx)
-    row = np.floor(fy * p[:, 1] / p[:, 2] + cy)
-    inside = (col >= 0) & (col < camera.width) & (row >= 0) & (row < camera.height)
-    flat = (row[inside] * camera.width + col[inside]).astype(np.int64)
-    z = p[inside, 2]
-    depth = np.full(camera.width * camera.height, np.inf)
-    np.minimum.at(depth, flat, z)
-    depth[~np.isfinite(depth)] = 0.0
-    return depth.astype(np.float32).reshape(camera.height, camera.width)
 
 
 def _place_target(rng: np.random.Generator, world: World, room: Room, cam_T: np.ndarray, camera: CameraConfig,

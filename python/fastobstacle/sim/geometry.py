@@ -23,6 +23,7 @@ import numpy as np
 
 from .._arrays import as_int, as_number
 from .._core import InvalidInputError
+from ..camera import Pinhole
 
 #: The Tello's horizontal field of view (SPEC §4 / §1).
 TELLO_HFOV_DEG = 82.6
@@ -187,9 +188,15 @@ class CameraConfig:
         p = np.asarray(points_optical, dtype=np.float64)
         return np.stack([fx * p[:, 0] / p[:, 2] + cx, fy * p[:, 1] / p[:, 2] + cy], axis=-1)
 
-    def pinhole(self):  # -> fastobstacle.Pinhole
-        """The same camera as a :class:`fastobstacle.Pinhole` (for :func:`fastobstacle.project_points`)."""
-        from .. import Pinhole  # type: ignore[attr-defined]
-
+    def pinhole(self) -> Pinhole:
+        """The same camera as a :class:`fastobstacle.Pinhole` (for :func:`fastobstacle.project_points`, with
+        ``rounding="floor"``: this module's pixel convention)."""
         fx, fy, cx, cy = self.intrinsics
         return Pinhole(fx, fy, cx, cy, self.width, self.height)
+
+    @classmethod
+    def from_pinhole(cls, camera: Pinhole, **kw: float) -> CameraConfig:
+        """A sim camera with the intrinsics of a :class:`fastobstacle.Pinhole` (same pixel convention)."""
+        if not isinstance(camera, Pinhole):
+            raise TypeError(f"camera: expected a fastobstacle.Pinhole, got {type(camera).__name__}")
+        return cls.from_intrinsics(camera.fx, camera.fy, camera.cx, camera.cy, camera.width, camera.height, **kw)
