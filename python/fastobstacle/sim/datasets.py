@@ -397,8 +397,10 @@ def sparse_depth(points_lidar: np.ndarray, T_camera_from_lidar: np.ndarray, came
                           camera.pinhole(), rounding="floor", min_depth=0.0)
 
 
-def _place_target(rng: np.random.Generator, world: World, room: Room, cam_T: np.ndarray, camera: CameraConfig,
+def _place_target(rng: np.random.Generator, room: Room, cam_T: np.ndarray, camera: CameraConfig,
                   distance: tuple[float, float]) -> tuple[np.ndarray, float] | None:
+    """A target position on the ray of a random pixel (away from the image border) at a random distance,
+    inside the room with room for the target's box; ``None`` if 50 tries fail."""
     fx, fy, cx, cy = camera.intrinsics
     for _ in range(50):
         u = rng.uniform(0.1, 0.9) * camera.width
@@ -426,6 +428,14 @@ def write_drone_set(out: str | Path, *, count: int = 40, seed: int = 0, camera: 
 
     Rooms here run up to 30 m long so the target can be far away."""
     n = _check_count("count", count)
+    if _check_count("views_per_scene", views_per_scene) < 1:
+        raise InvalidInputError("views_per_scene: must be ≥ 1")
+    try:
+        dmin, dmax = (float(v) for v in distance)
+    except (TypeError, ValueError):
+        raise TypeError(f"distance: expected (min, max) metres, got {distance!r}") from None
+    if not (0 < dmin <= dmax and math.isfinite(dmax)):
+        raise InvalidInputError(f"distance: need 0 < min ≤ max < inf, got {distance!r}")
     camera = CameraConfig() if camera is None else camera
     lidar = LidarConfig.preset("32x1024", max_range=60.0) if lidar is None else lidar
     out = Path(out)
@@ -437,11 +447,10 @@ def write_drone_set(out: str | Path, *, count: int = 40, seed: int = 0, camera: 
     with open(out / "meta.jsonl", "w", encoding="utf-8") as meta:
         while i < n:
             scene_rng = np.random.default_rng(int(rng.integers(2**31)))
-            if scene_rng.random() < 0.5:
+            room = random_room(scene_rng)
+            if scene_rng.random() < 0.5:  # a hall, so that the target can be far away
                 room = Room(float(scene_rng.uniform(12, 30)), float(scene_rng.uniform(6, 16)), float(scene_rng.uniform(3, 8)),
-                            random_room(scene_rng).floor_texture, random_room(scene_rng).wall_texture, None)
-            else:
-                room = random_room(scene_rng)
+                            room.floor_texture, room.wall_texture, None)
             base = random_scene(scene_rng, room=room, n_obstacles=(2, 7), partition_share=0.0)
             target = quadrotor("target", (room.length / 2, 0.0, room.height / 2), movable=True)
             scene = base.with_obstacles(target)
@@ -451,7 +460,7 @@ def write_drone_set(out: str | Path, *, count: int = 40, seed: int = 0, camera: 
                     pos, yaw = random_free_pose(scene_rng, scene, z=(0.6, min(2.5, room.height - 0.4)))
                     world.set_ego(pos, yaw=yaw, pitch=float(scene_rng.uniform(-0.1, 0.1)))
                     cam_T = world.poses().T_world_from_camera
-                    placed = _place_target(scene_rng, world, room, cam_T, camera, distance)
+                    placed = _place_target(scene_rng, room, cam_T, camera, distance)
                     if placed is None:  # the room is too small in this direction: hide the target behind the camera
                         placed = (apply(cam_T, np.array([[0.0, 0.0, -1.0]]))[0], 0.0)
                     world.place("target", placed[0], placed[1])

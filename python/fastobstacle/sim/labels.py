@@ -59,7 +59,9 @@ def box_corners(size: tuple[float, float, float] = TARGET_BOX) -> np.ndarray:
 
 def target_box(world: World, frame: Frame, name: str = "target", *, size: tuple[float, float, float] = TARGET_BOX,
                min_pixels: int = 10) -> TargetLabel:
-    """The 2-D box of obstacle ``name`` in ``frame`` (render it with ``segmentation=True`` for visibility)."""
+    """The 2-D box of obstacle ``name`` in ``frame`` (render it with ``segmentation=True`` for visibility).
+
+    The target's pose is read from ``world`` as it is now: call this before moving anything after the render."""
     if name not in world.obstacle_geoms:
         raise InvalidInputError(f"name: no obstacle {name!r} in this world")
     cam = world.camera
