@@ -65,7 +65,7 @@ def test_flights_have_per_frame_labels_in_every_category(tmp_path):
         assert m["frames_with_obstacle"] == sum(lab["obstacle"] for lab in labels)
         assert m["potential_collision"] == m["intended_collision"]
         for lab in labels:
-            assert (lab["nearest"] is not None) == lab["obstacle"]
+            assert (lab["nearest"] is not None) == lab["obstacle"] and lab["category"] == m["category"]
         scene = json.loads((seq / "scene.json").read_text())
         assert scene["category"] == m["category"] and "trajectory" in scene
         assert "POTENTIAL COLLISION" in out.stdout or "clear" in out.stdout

@@ -325,7 +325,8 @@ def write_flights(out: str | Path, *, per_category: int = 2, categories: tuple[s
 
         out/index.jsonl                            one line per sequence (category, frames, verdict)
         out/<category>/<nnn>/rgb/000000.png, depth/000000.png
-        out/<category>/<nnn>/labels.jsonl          per frame: t, ego pose, corridor label
+        out/<category>/<nnn>/labels.jsonl          per frame: category, t, ego pose, corridor label (obstacle,
+                                                   nearest, obstacles, categories, distance)
         out/<category>/<nnn>/scene.json            the scene, trajectory and camera
 
     A sequence's ``potential_collision`` is true if any frame has an obstacle in the corridor (the paper's
@@ -356,7 +357,7 @@ def write_flights(out: str | Path, *, per_category: int = 2, categories: tuple[s
                         _write_rgb(d / "rgb" / f"{name}.png", frame.rgb)
                         _write_u16(d / "depth" / f"{name}.png", depth_to_png(frame.depth))
                         T = frame.poses.T_world_from_body
-                        rec = {"frame": name, "t": round(t, 6), "ego_position": np.round(T[:3, 3], 6).tolist(),
+                        rec = {"frame": name, "category": category, "t": round(t, 6), "ego_position": np.round(T[:3, 3], 6).tolist(),
                                "ego_yaw": round(math.atan2(T[1, 0], T[0, 0]), 6), **lab.to_dict()}
                         labels.write(json.dumps(rec) + "\n")
                         n_obst += lab.obstacle
