@@ -160,6 +160,12 @@ def test_bad_configuration_is_a_clear_error():
         sim.World("lab")
     with pytest.raises(InvalidInputError, match="waypoints"):
         sim.Path(((0, 0, 0),))
+    with pytest.raises(TypeError, match="obstacles"):
+        sim.Scene(obstacles=("box",))
+    with pytest.raises(InvalidInputError, match="names must be unique"):
+        sim.Scene(obstacles=(sim.pillar("p", (1, 0)), sim.pillar("p", (2, 0))))
+    with pytest.raises(InvalidInputError, match="size"):
+        sim.Part("box", (0, 0, 0), (1, 0, 1))
     with pytest.raises(InvalidInputError, match="openings"):
         sim.wall("w", (0, 0), (1, 0), height=2, openings=(sim.Opening("door", 0.9, 1.0, 0, 1.9),))
 

@@ -131,8 +131,12 @@ class Obstacle:
         if not self.name or "/" in self.name:
             raise InvalidInputError(f"name: must be non-empty and free of '/', got {self.name!r}")
         object.__setattr__(self, "position", _vec(self.position, "position"))
+        object.__setattr__(self, "parts", tuple(self.parts))
         if not self.parts:
             raise InvalidInputError(f"parts: obstacle {self.name!r} has no parts")
+        for p in self.parts:
+            if not isinstance(p, Part):
+                raise TypeError(f"parts: expected fastobstacle.sim.Part items, got {type(p).__name__}")
 
     @property
     def moving(self) -> bool:
@@ -181,6 +185,13 @@ class Light:
     castshadow: bool = False
     directional: bool = False
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "pos", _vec(self.pos, "light.pos"))
+        object.__setattr__(self, "dir", _vec(self.dir, "light.dir"))
+        object.__setattr__(self, "diffuse", _vec(self.diffuse, "light.diffuse"))
+        if not any(self.dir):
+            raise InvalidInputError("light.dir: must not be the zero vector")
+
 
 @dataclass(frozen=True)
 class Scene:
@@ -194,6 +205,16 @@ class Scene:
     ambient: float = 0.25
 
     def __post_init__(self) -> None:
+        if not isinstance(self.room, Room):
+            raise TypeError(f"room: expected a fastobstacle.sim.Room, got {type(self.room).__name__}")
+        object.__setattr__(self, "obstacles", tuple(self.obstacles))
+        object.__setattr__(self, "lights", tuple(self.lights))
+        for o in self.obstacles:
+            if not isinstance(o, Obstacle):
+                raise TypeError(f"obstacles: expected fastobstacle.sim.Obstacle items, got {type(o).__name__}")
+        for lt in self.lights:
+            if not isinstance(lt, Light):
+                raise TypeError(f"lights: expected fastobstacle.sim.Light items, got {type(lt).__name__}")
         names = [o.name for o in self.obstacles]
         if len(set(names)) != len(names):
             raise InvalidInputError(f"obstacles: names must be unique, got {names}")
