@@ -2,10 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-import types
-
 import cv2
 import numpy as np
 import pytest
@@ -19,16 +15,9 @@ def _sparse(h=60, w=80, density=0.05, seed=0):
     return np.where(rng.random((h, w)) < density, depth, 0).astype(np.float32)
 
 
-HAS_OWN_TELEA = importlib.util.find_spec("fastobstacle.inpaint") is not None
-
-
 def _telea_reference(sparse, radius):
-    holes = (sparse == 0).astype(np.uint8)
-    if HAS_OWN_TELEA:
-        from fastobstacle.inpaint import inpaint_telea
-
-        return inpaint_telea(sparse, holes, radius, mode="opencv")
-    return cv2.inpaint(sparse, holes, radius, cv2.INPAINT_TELEA)
+    # OpenCV itself: densify's "telea" is fastobstacle.inpaint_telea in mode "opencv", which equals it.
+    return cv2.inpaint(sparse, (sparse == 0).astype(np.uint8), radius, cv2.INPAINT_TELEA)
 
 
 def test_none_is_the_raw_sparse_depth():
@@ -71,44 +60,11 @@ def test_telea_and_filtered_match_their_definitions(radius):
     np.testing.assert_array_equal(nf, fo.keep_near_samples(fo.nearest_fill(s), s > 0, 2))
 
 
-def test_telea_uses_fastobstacles_own_inpaint_when_present(monkeypatch):
-    calls = []
-
-    def fake(image, mask, radius=1, *, mode="opencv"):
-        calls.append((image.dtype, mask.dtype, image.shape, radius, mode, int(mask.sum())))
-        return np.full(image.shape, 5.0, np.float32)
-
-    mod = types.ModuleType("fastobstacle.inpaint")
-    mod.inpaint_telea = fake  # type: ignore[attr-defined]
-    monkeypatch.setitem(sys.modules, "fastobstacle.inpaint", mod)
-    s = _sparse()
-    out = fo.densify(s, "telea", 2, mode="fast")
-    assert (out == 5.0).all()
-    assert calls == [(np.float32, np.uint8, s.shape, 2, "fast", int((s == 0).sum()))]
-
-
-def test_missing_inpaint_module_falls_back_to_opencv(monkeypatch):
-    monkeypatch.setitem(sys.modules, "fastobstacle.inpaint", None)  # import now fails as "no such module"
+def test_telea_mode_and_radius_reach_inpaint_telea():
     s = _sparse(seed=5)
-    np.testing.assert_array_equal(fo.densify(s, "telea"), cv2.inpaint(s, (s == 0).astype(np.uint8), 1, cv2.INPAINT_TELEA))
-    with pytest.raises(ValueError, match="mode"):
-        fo.densify(s, "telea", mode="fast")
-
-
-def test_broken_inpaint_module_is_not_hidden(monkeypatch):
-    class Broken(types.ModuleType):
-        def __getattr__(self, name):
-            raise ImportError("cannot import name 'inpaint_telea_u8' from 'fastobstacle._core'")
-
-    monkeypatch.setitem(sys.modules, "fastobstacle.inpaint", Broken("fastobstacle.inpaint"))
-    with pytest.raises(ImportError, match="inpaint_telea_u8"):
-        fo.densify(_sparse(), "telea")
-
-
-@pytest.mark.skipif(HAS_OWN_TELEA, reason="this build has fastobstacle.inpaint_telea")
-def test_fast_mode_needs_own_telea():
-    with pytest.raises(ValueError, match="mode"):
-        fo.densify(_sparse(), "telea", mode="fast")
+    holes = (s == 0).astype(np.uint8)
+    np.testing.assert_array_equal(fo.densify(s, "telea", 2, mode="fast"), fo.inpaint_telea(s, holes, 2, mode="fast"))
+    assert not np.array_equal(fo.densify(s, "telea", 2, mode="fast"), fo.densify(s, "telea", 2))
 
 
 def test_sample_mask_override():

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 from typing import Literal
 
-import cv2
 import numpy as np
 
 from . import _core
@@ -115,17 +114,8 @@ def nearest_fill(sparse: np.ndarray, sample_mask: np.ndarray | None = None) -> n
 
 
 def _telea(sparse32: np.ndarray, holes: np.ndarray, radius: int, mode: str) -> np.ndarray:
-    try:
-        from .inpaint import inpaint_telea  # the Rust Telea of fastobstacle, where this build has it
-    except ImportError as exc:
-        # Only a build without the module falls back; a module that exists but fails to import is a bug
-        # to see, not to hide behind OpenCV.
-        if not (isinstance(exc, ModuleNotFoundError) and exc.name == f"{__package__}.inpaint"):
-            raise
-        # Builds without fastobstacle's own Telea use OpenCV's; mode "opencv" is defined to equal it.
-        if mode != "opencv":
-            raise InvalidInputError(f"mode: {mode!r} needs fastobstacle.inpaint_telea, which this build lacks; use 'opencv'") from None
-        return cv2.inpaint(sparse32, holes, radius, cv2.INPAINT_TELEA)
+    from .inpaint import inpaint_telea
+
     return inpaint_telea(sparse32, holes, radius, mode=mode)
 
 
@@ -147,7 +137,7 @@ def densify(
         - ``"nearest"``: each pixel takes its nearest sample's depth (see :func:`nearest_fill`).
         - ``"telea"``: Telea inpainting of the pixels without a sample, ``radius`` as in ``cv2.inpaint``
           (thesis: 1). ``mode`` is passed to ``fastobstacle.inpaint_telea`` (``"opencv"`` = bit-compatible
-          with ``cv2.inpaint``; ``"fast"``); a build without it calls ``cv2.inpaint`` itself.
+          with ``cv2.inpaint``; ``"fast"``).
         - ``"telea_filtered"`` / ``"nearest_filtered"``: the same, then :func:`keep_near_samples` with
           ``filter_radius``, ``filter_shape`` and ``fill`` (thesis: 3, unstated shape, −1.0).
 

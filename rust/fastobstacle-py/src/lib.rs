@@ -9,6 +9,7 @@ mod obstacle;
 mod projection;
 mod resize;
 mod roi;
+mod telea;
 
 use pyo3::prelude::*;
 
@@ -34,6 +35,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(projection::near_samples_mask, m)?)?;
     m.add_function(wrap_pyfunction!(projection::keep_near_samples, m)?)?;
     m.add_function(wrap_pyfunction!(projection::nearest_fill, m)?)?;
+    m.add_function(wrap_pyfunction!(telea::inpaint_telea_u8, m)?)?;
+    m.add_function(wrap_pyfunction!(telea::inpaint_telea_u16, m)?)?;
+    m.add_function(wrap_pyfunction!(telea::inpaint_telea_f32, m)?)?;
+    m.add_function(wrap_pyfunction!(telea::inpaint_telea_u8c3, m)?)?;
     m.add_class::<obstacle::Algorithm1>()?;
     m.add_function(wrap_pyfunction!(_panic_for_tests, m)?)?;
     Ok(())
