@@ -228,3 +228,15 @@ def test_osmesa_renders_the_same_bytes_as_egl(tmp_path):
     # Both are Mesa's llvmpipe here (bit-identical); a GPU's EGL may differ at edges, so compare with tolerances.
     assert np.mean(np.abs(a[:n] - b[:n])) < 2.0
     assert np.median(np.abs(a[n:] - b[n:]) / b[n:]) < 1e-5
+
+
+def test_two_worlds_render_interleaved_as_they_do_alone():
+    # Each world owns its GL context and makes it current per draw.
+    cam_a, cam_b = sim.CameraConfig(64, 48), sim.CameraConfig(80, 60)
+    alone = _render(sim.random_scene(1), cam_a, ((1.0, 0.0, 1.0), 0.0))[0]
+    with sim.World(sim.random_scene(1), cam_a) as a, sim.World(sim.random_scene(2), cam_b) as b:
+        a.set_ego((1.0, 0.0, 1.0))
+        b.set_ego((1.0, 0.0, 1.0))
+        first_b = b.render().rgb
+        assert np.array_equal(a.render().rgb, alone)
+        assert np.array_equal(b.render().rgb, first_b) and first_b.shape == (60, 80, 3)
