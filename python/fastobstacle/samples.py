@@ -147,11 +147,21 @@ def demo_flight() -> Flight:
         return load_flight(p)
 
 
-def make_demo_flight(seed: int = 3, size: tuple[int, int] = (640, 480)) -> Flight:
+def make_demo_flight(seed: int = 9, size: tuple[int, int] = (640, 480)) -> Flight:
     """Renders the demo flight with the simulator (extra ``sim``): a static-obstacle flight of SPEC §8."""
-    from .sim.generate import static_flight_for_demo  # noqa: F401 - imported lazily: needs MuJoCo
+    from .sim import CameraConfig
+    from .sim.datasets import fly, make_flight
 
-    return static_flight_for_demo(seed=seed, size=size)
+    flight = make_flight("static", seed)
+    frames, ahead = [], []
+    for _t, frame, label in fly(flight, CameraConfig(size[0], size[1]), fps=10.0):
+        frames.append(frame.rgb)
+        ahead.append(label.obstacle)
+    names = ", ".join(ob.name for ob in flight.scene.obstacles) or "no obstacles"
+    desc = (f"Simulated flight (fastobstacle.sim, seed {seed}): {flight.category} obstacles ({names}) in a "
+            f"{flight.scene.room.length:.1f} × {flight.scene.room.width:.1f} × {flight.scene.room.height:.1f} m room, "
+            f"{len(frames)} frames at 10 fps, {size[0]}×{size[1]}, Tello field of view")
+    return Flight(frames=frames, fps=10.0, obstacle_ahead=np.asarray(ahead, bool), description=desc)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -161,7 +171,7 @@ def main(argv: list[str] | None = None) -> int:
     d.add_argument("out", type=Path)
     f = sub.add_parser("flight", help="the simulated RGB flight of `fastobstacle demo` (needs the sim extra)")
     f.add_argument("out", type=Path)
-    f.add_argument("--seed", type=int, default=3)
+    f.add_argument("--seed", type=int, default=9)
     args = ap.parse_args(argv)
     if args.what == "flight":
         fl = make_demo_flight(seed=args.seed)
