@@ -5,7 +5,8 @@ The thesis fed YOLOv3 four kinds of 4th channel; each is one call here::
     raw       = fo.densify(sparse, "none")
     inpainted = fo.densify(sparse, "telea", radius=1)
     filtered  = fo.densify(sparse, "telea_filtered", radius=1, filter_radius=3)   # −1.0 far from samples
-    # (and later a CNN's output, e.g. Sparse-to-Dense)
+    s2d       = fo.densify(sparse, "s2d", rgb=rgb)              # the shipped Sparse-to-Dense CNN
+    s2d_kept  = fo.densify(sparse, "s2d_filtered", rgb=rgb)     # ... kept within 3 px of a sample
     x = fo.rgbd(rgb, inpainted, max_depth=80.0)                                      # (H, W, 4) uint8
 """
 
@@ -20,7 +21,7 @@ from ._arrays import as_2d, as_int, as_number
 from ._core import InvalidInputError
 
 Shape = Literal["square", "disc"]
-METHODS: tuple[str, ...] = ("none", "nearest", "nearest_filtered", "telea", "telea_filtered")
+METHODS: tuple[str, ...] = ("none", "nearest", "nearest_filtered", "telea", "telea_filtered", "s2d", "s2d_filtered")
 MAX_RADIUS = 1 << 20
 
 
@@ -129,6 +130,8 @@ def densify(
     filter_radius: int = 3,
     filter_shape: Shape = "square",
     fill: float = -1.0,
+    rgb: np.ndarray | None = None,
+    model: object | None = None,
 ) -> np.ndarray:
     """Sparse depth (0 = no sample) → a float32 dense depth by one of the thesis's methods.
 
@@ -140,6 +143,9 @@ def densify(
           with ``cv2.inpaint``; ``"fast"``).
         - ``"telea_filtered"`` / ``"nearest_filtered"``: the same, then :func:`keep_near_samples` with
           ``filter_radius``, ``filter_shape`` and ``fill`` (thesis: 3, unstated shape, −1.0).
+        - ``"s2d"`` / ``"s2d_filtered"``: the Sparse-to-Dense CNN (:mod:`fastobstacle.s2d`) on ``rgb`` (H, W, 3)
+          uint8 in **RGB** order and the samples, then for ``_filtered`` the same filter. ``model`` is a
+          :class:`~fastobstacle.s2d.SparseToDense`; default the shipped one (loaded once).
 
     Args:
         sparse: (H, W) float32/float64 sparse depth, e.g. from :func:`project_points`.
@@ -155,6 +161,8 @@ def densify(
     if method.startswith("telea") and not 1 <= r <= 100:
         raise InvalidInputError(f"radius: Telea needs 1 ≤ radius ≤ 100, got {r}")
     m = _mask(sample_mask_of(d) if sample_mask is None else sample_mask, "sample_mask", d.shape)
+    if method.startswith("s2d") and rgb is None:
+        raise InvalidInputError(f"rgb: method {method!r} needs the colour image (rgb=, (H, W, 3) uint8 RGB)")
     if d.size == 0:
         return d.astype(np.float32)
     # Pixels that are not samples hold no depth, whatever the input says there (NaN, negative, ...).
@@ -163,6 +171,13 @@ def densify(
         return d32
     if method.startswith("nearest"):
         dense = _core.nearest_fill(d32, m, 0.0)
+    elif method.startswith("s2d"):
+        from . import s2d
+
+        net = s2d.default_model() if model is None else model
+        if not isinstance(net, s2d.SparseToDense):
+            raise TypeError(f"model: expected a fastobstacle.s2d.SparseToDense, got {type(net).__name__}")
+        dense = net.predict(rgb, d32, m.view(np.bool_))
     else:
         dense = _telea(d32, np.ascontiguousarray(1 - m), r, mode)
     if method.endswith("_filtered"):

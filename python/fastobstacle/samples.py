@@ -6,6 +6,10 @@ module renders analytically: a pinhole camera with the Tello's 82.6° horizontal
 at the depth network's output size, 240 × 320. Regenerate the shipped file with::
 
     python -m fastobstacle.samples depth python/fastobstacle/data/demo_depth.npz
+
+The drone-detection frames of ``fastobstacle detect-drones`` (RGB + LiDAR from the simulator) are made by::
+
+    python -m fastobstacle.samples drones python/fastobstacle/data/demo_drones.npz     # seed 21, 6 frames
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from .depth_io import load_sequence
 TELLO_HFOV_DEG = 82.6
 DEMO_FILE = "demo_depth.npz"
 FLIGHT_FILE = "demo_flight.npz"
+DRONES_FILE = "demo_drones.npz"
 
 
 @dataclass(frozen=True)
@@ -164,6 +169,86 @@ def make_demo_flight(seed: int = 9, size: tuple[int, int] = (640, 480)) -> Fligh
     return Flight(frames=frames, fps=10.0, obstacle_ahead=np.asarray(ahead, bool), description=desc)
 
 
+@dataclass(frozen=True)
+class DroneFrames:
+    """RGB + LiDAR frames of the simulated drone-detection set (``fastobstacle detect-drones``' sample)."""
+
+    names: list[str]
+    rgb: list[np.ndarray]  # (H, W, 3) uint8, RGB order
+    points: list[np.ndarray]  # (N, 3) float32 LiDAR frame; only the points that win an image pixel are kept
+    boxes: list[np.ndarray]  # (n, 4) ground truth x1 y1 x2 y2 pixels (empty: target not visible)
+    distance: np.ndarray  # target distance per frame, m
+    camera: tuple[float, float, float, float, int, int]  # fx, fy, cx, cy, width, height
+    T_cam_from_lidar: np.ndarray  # 4×4
+    description: str
+
+    def pinhole(self):
+        from .camera import Pinhole
+
+        fx, fy, cx, cy, w, h = self.camera
+        return Pinhole(fx=fx, fy=fy, cx=cx, cy=cy, width=int(w), height=int(h))
+
+
+def make_drone_frames(out: str | Path, *, seed: int = 21, count: int = 6) -> None:
+    """Renders ``count`` drone-set frames with the simulator (extra ``sim``) and packs them into one ``.npz``
+    (no pickles): PNG-encoded RGB, the LiDAR points that win a pixel of the image (the rest of the 360° scan
+    projects nowhere or is hidden, so it is dropped to keep the file small; the sparse depth is unchanged),
+    boxes, distances and the calibration."""
+    import json
+    import tempfile
+
+    import cv2
+
+    from .eval_detect import load_drone_set
+    from .projection import project_points
+    from .sim.datasets import write_drone_set
+
+    with tempfile.TemporaryDirectory() as tmp:
+        write_drone_set(tmp, count=count, seed=seed)
+        ds = load_drone_set(tmp)
+        calib = json.loads((Path(tmp) / "calib.json").read_text())
+    cam = ds.camera
+    blobs, pts, boxes = [], [], []
+    for fr in ds.frames:
+        blobs.append(cv2.imencode(".png", np.ascontiguousarray(fr.rgb[..., ::-1]))[1].ravel())
+        proj = project_points(fr.points, ds.T_cam_from_lidar, cam, rounding="floor", return_index=True)
+        # the points that win a pixel, in scan order: re-projecting them gives the same sparse depth
+        pts.append(fr.points[np.sort(proj.index[proj.index >= 0]), :3].astype(np.float32))
+        boxes.append(fr.boxes.astype(np.float32))
+    off = np.cumsum([0] + [len(b) for b in blobs]).astype(np.int64)
+    poff = np.cumsum([0] + [len(p) for p in pts]).astype(np.int64)
+    boff = np.cumsum([0] + [len(b) for b in boxes]).astype(np.int64)
+    desc = (f"Simulated drone-detection frames (fastobstacle.sim write_drone_set, seed {seed}, {count} frames, "
+            f"{cam.width}×{cam.height}, {calib['lidar']['channels']}-beam LiDAR)")
+    np.savez_compressed(out, png=np.concatenate(blobs).astype(np.uint8), png_offsets=off,
+                        points=np.concatenate(pts), point_offsets=poff, boxes=np.concatenate(boxes).reshape(-1, 4),
+                        box_offsets=boff, distance=np.array([f.distance for f in ds.frames]),
+                        names=np.array([f.name for f in ds.frames]), camera=np.array(cam.as_tuple(), np.float64),
+                        T_cam_from_lidar=ds.T_cam_from_lidar, description=np.str_(desc))
+
+
+def load_drone_frames(path: str | Path | None = None) -> DroneFrames:
+    """The shipped drone frames (``path=None``) or a file written by :func:`make_drone_frames`."""
+    import cv2
+
+    if path is None:
+        with resources.as_file(resources.files("fastobstacle") / "data" / DRONES_FILE) as p:
+            return load_drone_frames(p)
+    with np.load(path, allow_pickle=False) as z:
+        off, poff, boff = z["png_offsets"], z["point_offsets"], z["box_offsets"]
+        data, points, boxes = z["png"], z["points"], z["boxes"]
+        n = len(off) - 1
+        cam = z["camera"]
+        return DroneFrames(
+            names=[str(v) for v in z["names"]],
+            rgb=[cv2.imdecode(data[off[i]:off[i + 1]], cv2.IMREAD_COLOR)[..., ::-1].copy() for i in range(n)],
+            points=[points[poff[i]:poff[i + 1]].copy() for i in range(n)],
+            boxes=[boxes[boff[i]:boff[i + 1]].copy() for i in range(n)],
+            distance=z["distance"].copy(), camera=(float(cam[0]), float(cam[1]), float(cam[2]), float(cam[3]),
+                                                   int(cam[4]), int(cam[5])),
+            T_cam_from_lidar=z["T_cam_from_lidar"].copy(), description=str(z["description"]))
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m fastobstacle.samples", description="Make the shipped sample data.")
     sub = ap.add_subparsers(dest="what")
@@ -172,14 +257,20 @@ def main(argv: list[str] | None = None) -> int:
     f = sub.add_parser("flight", help="the simulated RGB flight of `fastobstacle demo` (needs the sim extra)")
     f.add_argument("out", type=Path)
     f.add_argument("--seed", type=int, default=9)
+    r = sub.add_parser("drones", help="the RGB + LiDAR frames of `fastobstacle detect-drones` (needs the sim extra)")
+    r.add_argument("out", type=Path)
+    r.add_argument("--seed", type=int, default=21)
+    r.add_argument("--count", type=int, default=6)
     args = ap.parse_args(argv)
     if args.what == "flight":
         fl = make_demo_flight(seed=args.seed)
         save_flight(args.out, fl.frames, fl.fps, fl.obstacle_ahead, fl.description)
+    elif args.what == "drones":
+        make_drone_frames(args.out, seed=args.seed, count=args.count)
     elif args.what == "depth":
         save_sequence(args.out, make_demo_sequence())
     else:
-        ap.error("say what to make: depth OUT or flight OUT")
+        ap.error("say what to make: depth OUT, flight OUT or drones OUT")
     print(f"wrote {args.out}")
     return 0
 
