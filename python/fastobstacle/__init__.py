@@ -21,6 +21,9 @@ Quick tour::
     dense = fo.densify(sparse, "telea", radius=1)                   # or "nearest", "telea_filtered", "none"
     x = fo.rgbd(rgb, dense, max_depth=80.0)                         # (H, W, 4) uint8 for a 4-channel detector
     dense = fo.inpaint_telea(sparse, sparse == 0, 1)          # == cv2.inpaint(..., INPAINT_TELEA)
+    dense = fo.densify(sparse, "s2d", rgb=rgb)                # the shipped Sparse-to-Dense CNN
+    x = fo.drones.make_input("inpaint", rgb, sparse)          # one of the thesis's five detector inputs
+    drone = fo.DroneFinder.default("inpaint").detect(rgb, points=scan, T_cam_from_lidar=T, camera=cam)
 """
 
 from __future__ import annotations
@@ -34,6 +37,8 @@ from .dbscan import dbscan_grid
 from .densify import densify, keep_near_samples, near_samples_mask, nearest_fill, rgbd
 from .depth_model import DepthModel, DepthResult
 from .detector import Detections, Detector, DetectorConfig
+from . import drones
+from .drones import DroneConfig, DroneFinder
 from .inpaint import inpaint_telea
 from .obstacle import ClusterStats, ObstacleConfig, ObstacleDetector, ObstacleResult
 from .projection import Projection, project_points, project_points_numpy
@@ -51,6 +56,8 @@ __all__ = [
     "Detections",
     "Detector",
     "DetectorConfig",
+    "DroneConfig",
+    "DroneFinder",
     "FastObstacleError",
     "InternalError",
     "InvalidInputError",
@@ -64,6 +71,7 @@ __all__ = [
     "compose",
     "dbscan_grid",
     "densify",
+    "drones",
     "formats",
     "homogeneous",
     "invert",
@@ -82,7 +90,7 @@ __all__ = [
 def __getattr__(name: str):
     # `fastobstacle.darknet` and `fastobstacle.detection_metrics` load on first use: the converter is only
     # needed by those who convert, and neither should slow down `import fastobstacle`.
-    if name in ("darknet", "detection_metrics"):
+    if name in ("darknet", "detection_metrics", "s2d"):
         import importlib
 
         return importlib.import_module(f".{name}", __name__)

@@ -4,6 +4,9 @@ Subcommands:
   demo      RGB → depth → Algorithm 1 on the shipped flight (the README's first command); --depth-only for
             Algorithm 1 alone on the shipped depth sequence.
   detect    Algorithm 1 on depth maps you bring: .npy, 16-bit PNG, .npz sequences or folders of them.
+  detect-drones  Find the other drone in RGB + LiDAR frames (the shipped sample, or a simulated drone set):
+            annotated images and detections.
+  eval      ``eval depth`` (depth model, SPEC §3) and ``eval detect`` (the thesis's five detector inputs).
   darknet2onnx  Convert a Darknet YOLO (.cfg + .weights) to ONNX for fastobstacle.Detector.
   lidar-view  A KITTI-format frame's image with its projected LiDAR depth and each densified variant.
   sim       Data sets from the simulated world (needs the ``sim`` extra): ``sim depth``, ``sim flights``,
@@ -269,6 +272,94 @@ def _cmd_eval_depth(args: argparse.Namespace) -> int:
     return 0
 
 
+def _finders(inputs: list[str], models: list[str] | None, conf: float, threads: int) -> dict:
+    """One DroneFinder per input; ``models`` are ``rgb=PATH`` / ``rgbd=PATH`` overrides of the shipped ones."""
+    from .detector import Detector
+    from .drones import INPUTS, DroneConfig, DroneFinder, channels_of, default_model_path
+
+    paths = {3: default_model_path(3), 4: default_model_path(4)}
+    for item in models or []:
+        key, sep, value = item.partition("=")
+        if not sep or key not in ("rgb", "rgbd"):
+            raise ValueError(f"--models: expected rgb=PATH or rgbd=PATH, got {item!r}")
+        paths[3 if key == "rgb" else 4] = Path(value)
+    for k in inputs:
+        if k not in INPUTS:
+            raise ValueError(f"--inputs: expected some of {', '.join(INPUTS)}, got {k!r}")
+    detectors = {c: Detector.from_onnx(paths[c], channels=c, conf=conf, letterbox=False, threads=threads)
+                 for c in {channels_of(k) for k in inputs}}
+    return {k: DroneFinder(detectors[channels_of(k)], DroneConfig(input=k, conf=conf, threads=threads)) for k in inputs}
+
+
+def _cmd_eval_detect(args: argparse.Namespace) -> int:
+    from .eval_detect import evaluate_inputs, format_table, load_drone_set, recall_plot, write_report
+
+    ds = load_drone_set(args.data, max_images=args.max_images)
+    finders = _finders(args.inputs, args.models, args.conf, args.threads)
+    # one untimed frame per input first: onnxruntime's first run allocates, and the S2D model loads
+    fr = ds.frames[0]
+    for f in finders.values():
+        f.detect(fr.rgb, points=fr.points, T_cam_from_lidar=ds.T_cam_from_lidar, camera=ds.camera)
+    results = evaluate_inputs(ds, finders, conf=args.conf, iou_threshold=args.iou,
+                              progress=lambda it, desc: tqdm(it, desc=desc, unit="frame", total=len(ds.frames)))
+    n_gt = sum(len(f.boxes) for f in ds.frames)
+    print(f"\n{args.data}: {len(ds.frames)} frames, {n_gt} drones; conf {args.conf}, IoU {args.iou}; "
+          f"ms = median whole path (projection + densify + detector), {args.threads} threads\n")
+    print(format_table(results))
+    args.out.mkdir(parents=True, exist_ok=True)
+    plot = args.out / "recall_vs_distance.png"
+    if not cv2.imwrite(str(plot), recall_plot(results)):
+        raise OSError(f"could not write {plot}")
+    report = args.json or args.out / "eval_detect.json"
+    write_report(report, results, data=str(args.data), frames=len(ds.frames), conf=args.conf, iou=args.iou,
+                 threads=args.threads)
+    print(f"\nwrote {plot} and {report}")
+    return 0
+
+
+def _cmd_detect_drones(args: argparse.Namespace) -> int:
+    from .drones import LABELS
+    from .samples import load_drone_frames
+
+    if args.data is not None:
+        from .eval_detect import load_drone_set
+
+        ds = load_drone_set(args.data, max_images=args.max_images)
+        frames = [(f.name, f.rgb, f.points, f.boxes) for f in ds.frames]
+        camera, T = ds.camera, ds.T_cam_from_lidar
+    else:
+        sample = load_drone_frames()
+        frames = list(zip(sample.names, sample.rgb, sample.points, sample.boxes))
+        camera, T = sample.pinhole(), sample.T_cam_from_lidar
+    finder = _finders([args.input], args.models, args.conf, args.threads)[args.input]
+    args.out.mkdir(parents=True, exist_ok=True)
+    summary = args.out / "detections.jsonl"
+    found = 0
+    with summary.open("w") as fh:
+        for name, rgb, points, gt in tqdm(frames, desc=f"detect-drones ({LABELS[args.input]})", unit="frame"):
+            dets = finder.detect(rgb, points=points, T_cam_from_lidar=T, camera=camera)
+            found += len(dets)
+            picture = dets.plot(color="rgb")[..., ::-1].copy()  # drawn in RGB, written as BGR
+            if not args.no_truth:
+                for b in gt:
+                    x1, y1, x2, y2 = (int(round(v)) for v in b)
+                    cv2.rectangle(picture, (x1, y1), (x2, y2), (255, 255, 255), 1, cv2.LINE_AA)
+            if args.input != "rgb":
+                # the depth channel the detector saw, beside the picture
+                depth = cv2.applyColorMap(dets.image[..., 3], cv2.COLORMAP_JET)
+                depth[dets.image[..., 3] == 0] = 0
+                picture = np.concatenate([picture, depth], axis=1)
+            path = args.out / f"{name}.png"
+            if not cv2.imwrite(str(path), picture):
+                raise OSError(f"could not write {path}")
+            fh.write(json.dumps({"frame": name, "input": args.input, "detections": dets.to_list(),
+                                 "ground_truth_xyxy": [[float(v) for v in b] for b in gt],
+                                 "timings_ms": {k: round(v, 3) for k, v in dets.timings_ms.items()}}) + "\n")
+    print(f"{len(frames)} frames, {found} drones found ({LABELS[args.input]} input, conf {args.conf}); "
+          f"wrote annotated PNGs and {summary} to {args.out}")
+    return 0
+
+
 def _cmd_darknet2onnx(args: argparse.Namespace) -> int:
     from . import darknet
 
@@ -342,6 +433,39 @@ def build_parser() -> argparse.ArgumentParser:
     ed.add_argument("--threads", type=int, default=2)
     ed.add_argument("--json", type=Path, default=None, help="write the results as JSON")
     ed.set_defaults(func=_cmd_eval_depth)
+
+    from .drones import INPUTS
+
+    edd = evsub.add_parser("detect", help="drone detection on the thesis's five inputs beside its Tables 3.1/3.2",
+                           description="Runs each input's whole path (LiDAR projection, densification, detector) over "
+                           "a `fastobstacle sim drones` folder; prints precision, recall, AP, IoU and ms/frame beside "
+                           "the thesis's numbers, writes recall_vs_distance.png and JSON.")
+    edd.add_argument("--data", type=Path, required=True, help="a `fastobstacle sim drones` folder")
+    edd.add_argument("--models", nargs="*", metavar="rgb=PATH|rgbd=PATH", default=None,
+                     help="ONNX detectors instead of the shipped ones (3- and 4-channel)")
+    edd.add_argument("--inputs", nargs="+", default=list(INPUTS), choices=INPUTS, help="inputs to run (default: all five)")
+    edd.add_argument("--conf", type=float, default=0.2, help="score threshold (default: %(default)s, the thesis's)")
+    edd.add_argument("--iou", type=float, default=0.5, help="match IoU (default: %(default)s)")
+    edd.add_argument("--max-images", type=int, default=None)
+    edd.add_argument("--threads", type=int, default=2, help="onnxruntime threads (default: %(default)s)")
+    edd.add_argument("--out", type=Path, default=Path("fastobstacle-eval"), help="folder for the plot and JSON")
+    edd.add_argument("--json", type=Path, default=None, help="JSON report path (default: OUT/eval_detect.json)")
+    edd.set_defaults(func=_cmd_eval_detect)
+
+    dd = sub.add_parser("detect-drones", help="find the other drone in RGB + LiDAR frames; annotated images",
+                        description="Runs the shipped drone detector on the shipped sample of simulated RGB + LiDAR "
+                        "frames (or on a `fastobstacle sim drones` folder): LiDAR → sparse depth → densified → "
+                        "RGB-D → YOLO. Writes one annotated PNG per frame (detections in colour, ground truth in "
+                        "white, the depth channel beside) and detections.jsonl.")
+    dd.add_argument("--data", type=Path, default=None, help="a `fastobstacle sim drones` folder (default: the shipped sample)")
+    dd.add_argument("--input", choices=INPUTS, default="inpaint", help="detector input (default: %(default)s)")
+    dd.add_argument("--models", nargs="*", metavar="rgb=PATH|rgbd=PATH", default=None)
+    dd.add_argument("--conf", type=float, default=0.2, help="score threshold (default: %(default)s)")
+    dd.add_argument("--threads", type=int, default=2)
+    dd.add_argument("--max-images", type=int, default=None)
+    dd.add_argument("--no-truth", action="store_true", help="do not draw the ground-truth boxes")
+    dd.add_argument("--out", type=Path, default=Path("fastobstacle-drones"), help="output folder (default: %(default)s)")
+    dd.set_defaults(func=_cmd_detect_drones)
 
     conv = sub.add_parser("darknet2onnx", help="convert a Darknet YOLO (.cfg + .weights) to ONNX")
     conv.add_argument("cfg", type=Path, help="Darknet network description (.cfg)")
