@@ -64,6 +64,8 @@ class SparseToDense:
             if as_int(threads, "threads") < 1:
                 raise InvalidInputError(f"threads: must be ≥ 1, got {threads}")
             opts.intra_op_num_threads = int(threads)
+        # the detector runs right after this model: threads left spinning here would steal its cores
+        opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
         scale = DEPTH_SCALE
         meta = p.with_suffix(".json")
         if meta.is_file():
