@@ -159,6 +159,10 @@ def test_finder_checks_channels_and_inputs(sample):
         fo.DroneConfig(input="lidar")
     with pytest.raises(fo.InvalidInputError, match="conf"):
         fo.DroneConfig(conf=1.5)
+    with pytest.raises(fo.InvalidInputError, match="threads"):
+        fo.DroneConfig(threads=0)
+    with pytest.raises(fo.InvalidInputError, match="telea_mode"):
+        fo.DroneConfig(telea_mode="ns")
     finder = fo.DroneFinder.default("raw")
     with pytest.raises(fo.InvalidInputError, match="needs sparse="):
         finder.detect(sample.rgb[1], points=sample.points[1])

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from ._arrays import as_number
+from ._arrays import as_int, as_number
 from ._core import InvalidInputError
 from .densify import densify, rgbd
 from .detector import Detections, Detector
@@ -137,6 +137,8 @@ class DroneConfig:
             raise InvalidInputError(f"max_depth: must be finite and > 0, got {md}")
         if self.telea_mode not in ("opencv", "fast"):
             raise InvalidInputError(f"telea_mode: expected 'opencv' or 'fast', got {self.telea_mode!r}")
+        if self.threads is not None and as_int(self.threads, "threads") < 1:
+            raise InvalidInputError(f"threads: must be ≥ 1 or None, got {self.threads}")
 
 
 class DroneFinder:

@@ -235,7 +235,7 @@ def yolo_loss(outputs, labels: list[np.ndarray], network: darknet.Network):
         lobj = lobj + (F.binary_cross_entropy_with_logits(o[..., 4], obj_t, reduction="none") * obj_w).sum()
     B = outputs[0].shape[0]
     total = (lbox + lobj + lcls) / B
-    return total, {"box": float(lbox) / B, "obj": float(lobj) / B, "cls": float(lcls) / B, "pos": n_pos}
+    return total, {"box": lbox.item() / B, "obj": lobj.item() / B, "cls": lcls.item() / B, "pos": n_pos}
 
 
 # -------------------------------------------------------------------------------------------------- data

@@ -6,7 +6,7 @@ ONNX for :mod:`fastobstacle.s2d`.
 DIR is a simulated drone-detection set (``fastobstacle sim drones``): ``images/*.png`` and ``sparse/*.png``
 (uint16 millimetres, 0 = no sample). In the spirit of Ma & Karaman (2018) — an encoder–decoder fed the colour
 image and the sparse depth, trained with an L1 loss on the pixels that have depth — but tiny (three stride-2
-stages, ~70 k parameters) so that one frame runs in milliseconds on two CPU cores.
+stages, ~73 k parameters) so that one frame runs in milliseconds on two CPU cores.
 
 There is no dense ground truth in the drone set (the simulator renders LiDAR, not depth, there), so the
 supervision is the LiDAR itself, held out: each step feeds a random 30–80 % of the samples and takes the L1
@@ -154,11 +154,11 @@ def main(argv: list[str] | None = None) -> int:
             if step < steps - 1:
                 sched.step()
             step += 1
-            losses.append(float(loss))
+            losses.append(loss.item())
             if (time.perf_counter() - t_start) / 60 > args.max_minutes:
                 stopped = True
                 break
-        # validation: all samples kept? no — hold out 50% to measure filling-in, in metres
+        # validation: withhold half the samples (fixed draw) and measure how well they are filled in, metres
         model.eval()
         with torch.no_grad():
             vrng = np.random.default_rng(1234)
