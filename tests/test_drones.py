@@ -259,3 +259,23 @@ def test_detect_drones_cli_on_the_shipped_sample(tmp_path, capsys, kind, width):
 def test_detect_drones_cli_bad_models_argument(tmp_path, capsys):
     assert main(["detect-drones", "--models", "depth=x.onnx", "--out", str(tmp_path)]) == 2
     assert "--models" in capsys.readouterr().err
+
+
+def test_shipped_sample_is_what_the_generator_makes(tmp_path):
+    # `python -m fastobstacle.samples drones` remakes the shipped file: same LiDAR points, boxes and distances
+    # (exact: ray casts), images within rendering noise (the GL back end may differ between machines)
+    pytest.importorskip("mujoco")
+    from fastobstacle.samples import make_drone_frames
+
+    out = tmp_path / "drones.npz"
+    make_drone_frames(out, seed=21, count=6)
+    made, shipped = load_drone_frames(out), load_drone_frames()
+    assert made.names == shipped.names and made.camera == shipped.camera
+    np.testing.assert_array_equal(made.T_cam_from_lidar, shipped.T_cam_from_lidar)
+    np.testing.assert_allclose(made.distance, shipped.distance, atol=1e-6)
+    for a, b in zip(made.points, shipped.points):
+        np.testing.assert_array_equal(a, b)
+    for a, b in zip(made.boxes, shipped.boxes):
+        np.testing.assert_allclose(a, b, atol=0.5)
+    for a, b in zip(made.rgb, shipped.rgb):
+        assert np.abs(a.astype(int) - b).mean() < 2.0
