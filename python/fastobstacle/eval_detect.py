@@ -190,6 +190,9 @@ def recall_plot(results: dict[str, dict[str, Any]], *, size: tuple[int, int] = (
         cv2.line(img, p, (p[0], p[1] + 5), (0, 0, 0), 1)
         cv2.putText(img, f"{e:g}", (p[0] - 10, p[1] + 20), font, 0.45, (0, 0, 0), 1, cv2.LINE_AA)
     cv2.rectangle(img, px(x_lo, 1), px(x_hi, 0), (0, 0, 0), 1)
+    for b in bins:  # how many targets each point rests on: far bins are thin
+        p = px((b["min_m"] + b["max_m"]) / 2, 0)
+        cv2.putText(img, f"n={b['n_gt']}", (p[0] - 16, p[1] - 24), font, 0.38, (120, 120, 120), 1, cv2.LINE_AA)
     cv2.putText(img, "target distance (m)", (left + pw // 2 - 80, H - 15), font, 0.55, (0, 0, 0), 1, cv2.LINE_AA)
     label = np.full((24, 120, 3), 255, np.uint8)
     cv2.putText(label, "recall", (30, 17), font, 0.55, (0, 0, 0), 1, cv2.LINE_AA)
