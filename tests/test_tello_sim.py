@@ -25,7 +25,7 @@ STATE_RE = re.compile(
 
 @pytest.fixture
 def drone():
-    cfg = fake_config()
+    cfg = fake_config(keyframe_interval=10)
     with FakeTello(cfg) as fake:
         client = UdpClient(fake.address, state_port=cfg.state_port, video_port=cfg.video_port)
         yield fake, client
@@ -274,7 +274,7 @@ def test_video_is_h264_annexb_in_small_datagrams_with_repeated_headers(drone):
     assert c.ask("command") == "ok"
     assert c.recv(timeout=0.3, sock=c.video) == (None, None)   # nothing before streamon
     assert c.ask("streamon") == "ok"
-    chunks = _collect_video(c, 150)
+    chunks = _collect_video(c, 60)
     assert max(len(d) for d in chunks) <= MAX_VIDEO_DATAGRAM
     stream = b"".join(chunks)
     nal_types = [stream[m.end()] & 0x1F for m in re.finditer(b"\x00\x00\x01", stream)]

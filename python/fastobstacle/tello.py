@@ -144,8 +144,10 @@ class TelloLinkConfig:
     #: After a timed-out command, replies are discarded this long (see the module docstring).
     late_reply_window_s: float = 1.0
     monitor_period_s: float = 0.05
-    #: Wait for the first state packet after ``command`` (djitellopy's connect() waits 1 s).
+    #: Tries of ``command`` + first state packet in connect().
     connect_attempts: int = 3
+    #: Wait this long for the first state packet after ``command`` (djitellopy's connect() waits 1 s).
+    first_state_s: float = 1.0
     #: Per command during close(): one try each, this long (whole seconds).
     shutdown_timeout_s: int = 1
     #: Land (one try) on close() and at interpreter exit if still flying.
@@ -165,7 +167,7 @@ class TelloLinkConfig:
         _check_seconds(self.takeoff_timeout_s, "takeoff_timeout_s", integer=True)
         _check_seconds(self.shutdown_timeout_s, "shutdown_timeout_s", integer=True)
         _check_seconds(self.keepalive_s, "keepalive_s", optional=True)
-        for name in ("state_timeout_s", "video_timeout_s", "late_reply_window_s", "monitor_period_s"):
+        for name in ("state_timeout_s", "video_timeout_s", "late_reply_window_s", "monitor_period_s", "first_state_s"):
             _check_seconds(getattr(self, name), name)
         for name in ("retry_count", "connect_attempts"):
             v = getattr(self, name)
@@ -402,8 +404,9 @@ class TelloLink:
         return self._sockets
 
     def connect(self) -> TelloLink:
-        """Binds the sockets, enters SDK mode (djitellopy's ``connect()``: ``command`` → ``ok``, then a state
-        packet) and starts the monitor (keep-alive, fault detection)."""
+        """Binds the sockets, enters SDK mode (``command`` → ``ok``, then a state packet, as djitellopy's
+        ``connect()`` but with ``command_timeout_s``) and starts the monitor (keep-alive, fault detection).
+        Raises :class:`TelloLinkError` after ``connect_attempts`` failures."""
         if self._tello is not None:
             raise TelloLinkError("connect: already connected (use reconnect())")
         cfg = self.config
@@ -416,16 +419,22 @@ class TelloLink:
             self._tello = _link_tello_class()(cfg.host, cfg.command_port, cfg.video_port, local, cfg.retry_count)
             err: Exception | None = None
             for attempt in range(cfg.connect_attempts):
+                # What djitellopy's connect() does — "command", then wait for a state packet — but with the
+                # link's time-out: connect() itself waits djitellopy's fixed 7 s for the reply.
                 try:
-                    with self._cmd_lock:
-                        self._wait_out_late_replies()
-                        self._note_sent()
-                        self._tello.connect()
+                    self._control("command", cfg.command_timeout_s, retries=1)
+                except TelloLinkError as exc:
+                    err = exc
+                    log.warning("connect attempt %d of %d: %s", attempt + 1, cfg.connect_attempts, exc)
+                    continue
+                deadline = time.monotonic() + cfg.first_state_s
+                while not self._dji_drone().get("state") and time.monotonic() < deadline:
+                    time.sleep(0.02)
+                if self._dji_drone().get("state"):
                     err = None
                     break
-                except Exception as exc:   # djitellopy raises TelloException; keep trying a few times
-                    err = exc
-                    log.warning("connect attempt %d of %d failed: %s", attempt + 1, cfg.connect_attempts, exc)
+                err = TelloLinkError(f"no state packet on {local}:{cfg.state_port} within {cfg.first_state_s} s")
+                log.warning("connect attempt %d of %d: %s", attempt + 1, cfg.connect_attempts, err)
             if err is not None:
                 raise TelloLinkError(f"connect: no answer from {cfg.host}:{cfg.command_port} "
                                      f"after {cfg.connect_attempts} attempts: {err}") from err
