@@ -636,8 +636,10 @@ class TelloLink:
             return
         frame = reader.frame
         # djitellopy makes a new array for every decoded frame; its placeholder is 300×400.
-        if frame is not self._frame and frame is not None and frame.shape != (300, 400, 3):
-            with self._state_lock:
+        if frame is None or frame.shape == (300, 400, 3):
+            return
+        with self._state_lock:
+            if frame is not self._frame:
                 self._frame = frame
                 self._frame_time = time.monotonic()
                 self._frames += 1

@@ -13,6 +13,10 @@ It speaks the SDK as SPEC §4 describes:
   starts) goes to the client's ``video_port`` in datagrams of at most 1460 bytes;
 - after ``auto_land_s`` (15 s on the drone) without any command, including ``rc``, it lands by itself.
 
+Value replies are plain integers wherever djitellopy parses them as ints (``battery?``, ``height?`` in cm,
+``time?`` in s, ``speed?``, ``temp?``, ``baro?``) and ``tof?`` is ``NNNmm`` as djitellopy expects; drone
+firmwares differ in units and suffixes there.
+
 Kinematics (world frame: x forward at yaw 0, y left, z up, metres; yaw in degrees, clockwise positive as
 the drone reports it). ``rc a b c d`` (each −100…100: right, forward, up, clockwise) sets a target velocity
 of ``v/100 × max_speed`` in the body frame; the drone follows with a first-order lag,
@@ -485,10 +489,11 @@ class FakeTello:
                 data, addr = sock.recvfrom(2048)
             except socket.timeout:
                 continue
-            except OSError:
+            except OSError as exc:
                 if self._stop.is_set():
                     break
-                raise
+                log.debug("FakeTello: receive failed (%s); listening on", exc)   # e.g. an ICMP error
+                continue
             try:
                 line = data.decode("utf-8").strip()
             except UnicodeDecodeError:
