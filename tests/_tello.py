@@ -92,3 +92,16 @@ def require_djitellopy():
             pytest.fail("djitellopy is not installed; .ci/run should have run pip install --no-deps djitellopy")
         pytest.skip("djitellopy is not installed: pip install --no-deps djitellopy==2.5.0")
     return djitellopy
+
+
+def our_threads() -> list:
+    """Live threads of FakeTello, TelloLink and djitellopy's frame reader."""
+    import threading
+
+    return [t for t in threading.enumerate()
+            if t.name.startswith(("FakeTello-", "TelloLink-")) or "update_frame" in t.name]
+
+
+def assert_no_thread_left(timeout: float = 3.0) -> None:
+    """Every thread a test started has ended (each is given ``timeout`` to see its stop flag)."""
+    assert wait_until(lambda: not our_threads(), timeout), f"threads left running: {our_threads()}"

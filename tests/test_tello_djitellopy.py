@@ -7,14 +7,20 @@ import time
 
 import numpy as np
 import pytest
-from _tello import fake_config, require_djitellopy, wait_until
+from _tello import assert_no_thread_left, fake_config, require_djitellopy, wait_until
 
 from fastobstacle.tello import DjiSockets
 from fastobstacle.tello_sim import FakeTello
 
-dj = require_djitellopy()
+require_djitellopy()
 from djitellopy import Tello  # noqa: E402
 import djitellopy.tello as djt  # noqa: E402
+
+
+@pytest.fixture(autouse=True)
+def _threads_end():
+    yield
+    assert_no_thread_left()
 
 
 @pytest.fixture

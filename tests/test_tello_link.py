@@ -13,7 +13,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from _tello import fake_config, require_djitellopy, wait_until
+from _tello import assert_no_thread_left, fake_config, require_djitellopy, wait_until
 
 from fastobstacle.tello import (
     TELLO_ADDRESS, DjiSockets, TelloCommandError, TelloLink, TelloLinkConfig, TelloLinkError, TelloTimeout,
@@ -23,6 +23,12 @@ from fastobstacle.tello_sim import FakeTello
 
 require_djitellopy()
 import djitellopy.tello as djt  # noqa: E402
+
+
+@pytest.fixture(autouse=True)
+def _threads_end():
+    yield
+    assert_no_thread_left()
 
 
 def link_config(fake: FakeTello, **changes) -> TelloLinkConfig:
@@ -154,13 +160,22 @@ def test_delayed_reply_times_out_and_is_not_taken_for_the_next_command(fake):
         assert "no reply" in h.last_error
         # rc has no reply and is not held back behind a command that waits.
         fake.set_faults(reply_delay_s=1.6)
-        waiting = threading.Thread(target=lambda: pytest.raises(TelloTimeout, link.query, "battery?"))
+        outcome = []
+
+        def query():
+            try:
+                outcome.append(link.query("battery?"))
+            except TelloTimeout as exc:
+                outcome.append(exc)
+
+        waiting = threading.Thread(target=query)
         waiting.start()
         time.sleep(0.2)
         link.send_rc(0, 0, 5, 0)
         assert wait_until(lambda: any(line == "rc 0 0 5 0" for _, line in fake.received), 0.5)
         assert waiting.is_alive()                                # the query was still waiting meanwhile
-        waiting.join()
+        waiting.join(timeout=5.0)
+        assert len(outcome) == 1 and isinstance(outcome[0], TelloTimeout)
         fake.set_faults(reply_delay_s=0.0)
 
 

@@ -10,7 +10,7 @@ import time
 import av
 import numpy as np
 import pytest
-from _tello import UdpClient, fake_config, wait_until
+from _tello import UdpClient, assert_no_thread_left, fake_config, wait_until
 
 from fastobstacle.tello_sim import (
     LOOPBACK, MAX_VIDEO_DATAGRAM, BoxRoom, FakeTello, FakeTelloConfig, Faults, HorizonRenderer, Pose,
@@ -21,6 +21,12 @@ STATE_RE = re.compile(
     r"mid:-1;x:0;y:0;z:0;mpry:0,0,0;pitch:-?\d+;roll:-?\d+;yaw:-?\d+;vgx:-?\d+;vgy:-?\d+;vgz:-?\d+;"
     r"templ:\d+;temph:\d+;tof:\d+;h:-?\d+;bat:\d+;baro:-?\d+\.\d\d;time:\d+;agx:-?\d+\.\d\d;"
     r"agy:-?\d+\.\d\d;agz:-?\d+\.\d\d;\r\n")
+
+
+@pytest.fixture(autouse=True)
+def _threads_end():
+    yield
+    assert_no_thread_left()
 
 
 @pytest.fixture
