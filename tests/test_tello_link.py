@@ -133,17 +133,41 @@ def test_without_keepalive_the_drone_lands_by_itself(fake):
         assert fake.counters.auto_landings == 1 and link.health().keepalives == 0
 
 
-def test_state_loss_is_detected_and_recovery_reported(fake, link, caplog):
+#: Scheduling slack on top of a stated detection time (a loaded CI machine); the stated bounds are
+#: timeout + one monitor period (state) and timeout + two monitor periods (video).
+SLACK_S = 0.5
+
+
+def _event(link, kind):
+    return next((e for e in link.events() if e.kind == kind), None)
+
+
+def test_state_loss_is_detected_and_recovery_reported(fake, caplog):
     caplog.set_level(logging.INFO, logger="fastobstacle.tello")
+    seen = []
+    link = TelloLink(link_config(fake), on_event=seen.append).connect()
+    try:
+        _check_state_loss(fake, link, caplog)
+        assert [e.kind for e in seen] == ["state_lost", "state_back"]
+    finally:
+        link.close()
+
+
+def _check_state_loss(fake, link, caplog):
     assert wait_until(lambda: link.health().state_ok, 1.0)
     fake.set_faults(state_loss=1.0)
     assert wait_until(lambda: not link.health().state_ok, 3.0)
     h = link.health()
     assert h.state_age_s > link.config.state_timeout_s          # not before the stated time-out
-    assert wait_until(lambda: any("link lost" in r.message for r in caplog.records), 1.0)
+    assert wait_until(lambda: _event(link, "state_lost") is not None, 1.0)
+    lost = _event(link, "state_lost")
+    cfg = link.config
+    assert cfg.state_timeout_s < lost.age_s <= cfg.state_timeout_s + cfg.monitor_period_s + SLACK_S
+    assert any("link lost" in r.message for r in caplog.records)
     fake.set_faults(state_loss=0.0)
     assert wait_until(lambda: link.health().state_ok, 3.0)
     assert wait_until(lambda: any("state packets are back" in r.message for r in caplog.records), 1.0)
+    assert _event(link, "state_back") is not None
 
 
 def test_delayed_reply_times_out_and_is_not_taken_for_the_next_command(fake):
@@ -158,6 +182,7 @@ def test_delayed_reply_times_out_and_is_not_taken_for_the_next_command(fake):
         h = link.health()
         assert h.command_timeouts == 1 and h.late_replies == 1
         assert "no reply" in h.last_error
+        assert [(e.kind, e.detail) for e in link.events()] == [("command_timeout", "battery?")]
         # rc has no reply and is not held back behind a command that waits.
         fake.set_faults(reply_delay_s=1.6)
         outcome = []
@@ -200,6 +225,9 @@ def test_video_freeze_is_reported_as_stale_and_recovers(fake, link, caplog):
     h = link.health()
     assert h.video_age_s > link.config.video_timeout_s and h.streaming
     assert wait_until(lambda: any("video stale" in r.message for r in caplog.records), 1.0)
+    stale = _event(link, "video_stale")
+    cfg = link.config
+    assert cfg.video_timeout_s < stale.age_s <= cfg.video_timeout_s + 2 * cfg.monitor_period_s + SLACK_S
     frames = h.frames
     fake.set_faults(video_frozen=False)
     assert wait_until(lambda: link.health().video_ok, 5.0)

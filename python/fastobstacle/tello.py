@@ -48,6 +48,7 @@ import socket
 import threading
 import time
 import weakref
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -342,6 +343,19 @@ class LinkHealth:
     last_error: str | None
 
 
+@dataclass(frozen=True)
+class LinkEvent:
+    """A fault starting or ending, as the link saw it."""
+
+    #: "state_lost", "state_back", "video_stale", "video_back" or "command_timeout".
+    kind: str
+    #: time.monotonic() when the link noticed.
+    time: float
+    #: For state and video: seconds since the last packet or frame when noticed; for a time-out: its length.
+    age_s: float
+    detail: str = ""
+
+
 _open_links: weakref.WeakSet = weakref.WeakSet()
 
 
@@ -363,10 +377,17 @@ class TelloLink:
     :meth:`send_rc` never waits for them.
     """
 
-    def __init__(self, config: TelloLinkConfig | None = None) -> None:
+    def __init__(self, config: TelloLinkConfig | None = None, *,
+                 on_event: Callable[[LinkEvent], None] | None = None) -> None:
+        """``on_event`` is called (from the link's monitor thread, or the thread whose command timed out)
+        with each :class:`LinkEvent`; keep it short. :meth:`events` lists them all."""
         self.config = config if config is not None else TelloLinkConfig()
         if not isinstance(self.config, TelloLinkConfig):
             raise TypeError(f"config: expected a TelloLinkConfig, got {type(config).__name__}")
+        if on_event is not None and not callable(on_event):
+            raise TypeError(f"on_event: expected a callable taking a LinkEvent, got {type(on_event).__name__}")
+        self._on_event = on_event
+        self._events: list[LinkEvent] = []
         self._cmd_lock = threading.Lock()
         self._state_lock = threading.Lock()
         self._sockets: DjiSockets | None = None
@@ -529,6 +550,7 @@ class TelloLink:
                 s.discard_until = time.monotonic() + self.config.late_reply_window_s
                 self._last_error = f"{command!r}: no reply within {timeout} s"
                 log.warning("command %r: no reply within %d s", command, timeout)
+                self._event("command_timeout", float(timeout), command)
                 raise TelloTimeout(f"command {command!r}: no reply from {self.config.host} within {timeout} s")
             return reply
 
@@ -692,6 +714,21 @@ class TelloLink:
             except Exception:   # the monitor must outlive any one bad pass
                 log.exception("TelloLink monitor pass failed")
 
+    def events(self) -> list[LinkEvent]:
+        """Every fault event since the link was made, oldest first."""
+        with self._state_lock:
+            return list(self._events)
+
+    def _event(self, kind: str, age_s: float, detail: str = "") -> None:
+        ev = LinkEvent(kind, time.monotonic(), age_s, detail)
+        with self._state_lock:
+            self._events.append(ev)
+        if self._on_event is not None:
+            try:
+                self._on_event(ev)
+            except Exception:   # a faulty callback must not take the monitor down
+                log.exception("TelloLink on_event callback failed for %s", ev)
+
     def _watch_faults(self) -> None:
         cfg = self.config
         state_age = self.state_age()
@@ -699,9 +736,11 @@ class TelloLink:
         if ok != self._state_was_ok:
             if ok:
                 log.info("state packets are back")
+                self._event("state_back", state_age)
             else:
                 self._last_error = f"no state packet for {state_age:.2f} s"
                 log.warning("link lost: no state packet for %.2f s (timeout %.2f s)", state_age, cfg.state_timeout_s)
+                self._event("state_lost", state_age)
             self._state_was_ok = ok
         if self._reader is not None and self._frame_time is not None:
             video_age = self.video_age()
@@ -709,9 +748,11 @@ class TelloLink:
             if vok != self._video_was_ok:
                 if vok:
                     log.info("video is back")
+                    self._event("video_back", video_age)
                 else:
                     self._last_error = f"no video frame for {video_age:.2f} s"
                     log.warning("video stale: no new frame for %.2f s (timeout %.2f s)", video_age, cfg.video_timeout_s)
+                    self._event("video_stale", video_age)
                 self._video_was_ok = vok
 
     def _keepalive(self) -> None:
