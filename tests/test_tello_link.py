@@ -259,6 +259,20 @@ def test_close_is_clean_and_idempotent(fake):
         assert again.query("sdk?") == "20"
 
 
+def test_close_does_not_hang_when_the_drone_is_gone():
+    fake = FakeTello(fake_config()).start()
+    link = TelloLink(link_config(fake)).connect()
+    link.takeoff()
+    link.streamon()
+    fake.stop()                                                  # the drone vanishes mid-flight
+    closing = threading.Thread(target=link.close)
+    closing.start()
+    closing.join(timeout=6.0)                                    # land and streamoff: one 1 s try each
+    assert not closing.is_alive(), "close() hung"
+    assert not link.connected and DjiSockets._active is None
+    assert link.health().command_timeouts == 0 or link.events()[-1].kind == "command_timeout"
+
+
 def test_one_link_per_process_and_not_beside_a_plain_djitellopy(fake, link):
     with pytest.raises(TelloLinkError, match="another link"):
         TelloLink(link_config(fake)).connect()

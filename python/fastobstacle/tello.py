@@ -21,6 +21,10 @@ state, and video through ``get_frame_read()`` (PyAV on ``udp://@{video_bind}:{vi
 own code. Video binds 127.0.0.1 for a local drone: the instance attribute ``VS_UDP_IP`` shadows the class's
 ``'0.0.0.0'`` that ``get_udp_video_address`` reads.
 
+Stopping djitellopy's frame reader: it checks its stop flag only after decoding a frame, so on a silent
+stream it would wait in PyAV forever, holding the video port; the link then sends three black H.264 frames
+of its own to 127.0.0.1:video_port (loopback, whatever the drone's address) and the reader ends.
+
 Default host: :data:`TELLO_ADDRESS`, 192.168.10.1, the real drone's address on its own Wi-Fi (used by
 ``fly --tello``). Tests and simulators pass ``host="127.0.0.1"`` and FakeTello's ports.
 
@@ -40,6 +44,7 @@ Fault detection (each logged once when it starts and once when it ends, and visi
 from __future__ import annotations
 
 import atexit
+import functools
 import ipaddress
 import logging
 import math
@@ -50,6 +55,7 @@ import time
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
+from fractions import Fraction
 from typing import Any
 
 import numpy as np
@@ -295,6 +301,7 @@ class DjiSockets:
                 self._dj.drones.pop(self.host, None)
 
 
+@functools.lru_cache(maxsize=None)
 def _link_tello_class():
     dj = _dji()
 
@@ -320,6 +327,31 @@ def _link_tello_class():
             self.stream_on = False
 
     return _LinkTello
+
+
+def _wake_video_reader(video_port: int, shape: tuple[int, ...]) -> None:
+    """Sends three tiny-bitrate H.264 frames (a key frame first, with its headers) of the stream's size to
+    127.0.0.1:``video_port``, the socket the reader listens on. Loopback only, whatever the drone's address."""
+    import av
+
+    h, w = (int(shape[0]) // 2 * 2, int(shape[1]) // 2 * 2)
+    enc = av.codec.CodecContext.create("libx264", "w")
+    enc.width, enc.height, enc.pix_fmt = w, h, "yuv420p"
+    enc.time_base = Fraction(1, 30)
+    enc.options = {"preset": "ultrafast", "tune": "zerolatency", "x264-params": "repeat-headers=1"}
+    enc.open()
+    payload = bytearray()
+    black = np.zeros((h, w, 3), np.uint8)
+    for i in range(3):   # the raw H.264 parser knows a frame has ended when the next one starts
+        frame = av.VideoFrame.from_ndarray(black, format="rgb24").reformat(format="yuv420p")
+        frame.pts = i
+        for packet in enc.encode(frame):
+            payload += bytes(packet)
+    for packet in enc.encode(None):
+        payload += bytes(packet)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        for i in range(0, len(payload), 1460):
+            s.sendto(bytes(payload[i:i + 1460]), ("127.0.0.1", video_port))
 
 
 @dataclass(frozen=True)
@@ -487,13 +519,13 @@ class TelloLink:
         try:
             if tello.is_flying and cfg.land_on_close:
                 try:
-                    self._control("land", cfg.shutdown_timeout_s, retries=1)
+                    self._control("land", cfg.shutdown_timeout_s, retries=1, closing=True)
                 except TelloLinkError as exc:
                     log.warning("close: land failed: %s", exc)
             self._stop_video_reader()
             if tello.stream_on:
                 try:
-                    self._control("streamoff", cfg.shutdown_timeout_s, retries=1)
+                    self._control("streamoff", cfg.shutdown_timeout_s, retries=1, closing=True)
                 except TelloLinkError as exc:
                     log.info("close: streamoff failed: %s", exc)
         finally:
@@ -535,13 +567,17 @@ class TelloLink:
     def _dji_drone(self) -> dict:
         return _dji().drones.setdefault(self.config.host, {"responses": [], "state": {}})
 
-    def _request(self, command: str, timeout: int) -> str:
+    def _request(self, command: str, timeout: int, *, closing: bool = False) -> str:
         """Sends ``command`` and returns its reply text (djitellopy's send_command_with_return); raises
-        TelloTimeout when none came."""
+        TelloTimeout when none came. ``closing``: do not wait out a late-reply window (close() must be
+        quick, and a misread reply costs nothing there)."""
         tello = self.tello
         s = self.sockets
         with self._cmd_lock:
-            self._wait_out_late_replies()
+            if closing:
+                self._dji_drone()["responses"].clear()
+            else:
+                self._wait_out_late_replies()
             before = s.replies_received
             self._note_sent()
             reply = tello.send_command_with_return(command, timeout=timeout)
@@ -554,11 +590,11 @@ class TelloLink:
                 raise TelloTimeout(f"command {command!r}: no reply from {self.config.host} within {timeout} s")
             return reply
 
-    def _control(self, command: str, timeout: int, *, retries: int | None = None) -> None:
+    def _control(self, command: str, timeout: int, *, retries: int | None = None, closing: bool = False) -> None:
         last: TelloLinkError | None = None
         for _ in range(retries or self.config.retry_count):
             try:
-                reply = self._request(command, timeout)
+                reply = self._request(command, timeout, closing=closing)
             except TelloTimeout as exc:
                 last = exc
                 continue
@@ -641,11 +677,20 @@ class TelloLink:
             return
         self._reader = None
         # djitellopy's reader checks its flag after each decoded frame: while video flows it ends at once.
-        # On a silent stream it stays blocked in PyAV (a daemon thread, gone at exit); say so.
+        # On a silent stream (video lost, drone gone) it would wait in PyAV forever, holding the video port,
+        # so hand it a few frames of our own over loopback: it decodes one, sees the flag and ends.
         reader.stop()
-        reader.worker.join(timeout=0.5)
+        reader.worker.join(timeout=0.3)
         if reader.worker.is_alive():
-            log.info("video reader still waiting on a silent stream; it ends with the next frame or at exit")
+            with self._state_lock:
+                shape = self._frame.shape if self._frame is not None else (240, 320, 3)
+            try:
+                _wake_video_reader(self.config.video_port, shape)
+            except Exception as exc:   # best effort; the thread is a daemon either way
+                log.info("could not wake the video reader: %s", exc)
+            reader.worker.join(timeout=1.0)
+        if reader.worker.is_alive():
+            log.warning("video reader still waiting on a silent stream; it ends with the process")
         if self._tello is not None:
             self._tello.background_frame_read = None
         with self._state_lock:
