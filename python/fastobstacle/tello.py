@@ -85,7 +85,22 @@ def _dji():
         raise ImportError("fastobstacle.tello needs djitellopy 2.5: pip install 'fastobstacle[tello]' && "
                           "pip install --no-deps djitellopy (see the README: its opencv-python dependency "
                           "would shadow opencv-python-headless)") from exc
+    _check_dji_version()
     return dj
+
+
+@functools.lru_cache(maxsize=None)
+def _check_dji_version() -> None:
+    # DjiSockets relies on djitellopy 2.5's module globals (client_socket, threads_initialized, drones).
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        v = version("djitellopy")
+    except PackageNotFoundError:   # pragma: no cover - imported from a source tree
+        return
+    if not v.startswith("2.5"):
+        log.warning("djitellopy %s is installed; TelloLink was written for 2.5 and reaches into its module "
+                    "globals (client_socket, threads_initialized, drones)", v)
 
 
 def _is_loopback(host: str) -> bool:

@@ -320,8 +320,9 @@ class _Counters:
 class FakeTello:
     """The simulated drone. Use as a context manager, or :meth:`start` and :meth:`stop`.
 
-    >>> with FakeTello(FakeTelloConfig(command_port=0, state_port=..., video_port=...)) as drone:
-    ...     djitellopy_or_telllolink_talks_to(("127.0.0.1", drone.command_port))
+    ``with FakeTello(FakeTelloConfig(command_port=0, state_port=9890, video_port=12111)) as drone:`` — then
+    point djitellopy or :class:`~fastobstacle.tello.TelloLink` at ``("127.0.0.1", drone.command_port)`` with
+    state port 9890 and video port 12111.
     """
 
     def __init__(self, config: FakeTelloConfig | None = None, *,
