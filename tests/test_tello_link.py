@@ -270,10 +270,10 @@ def test_close_does_not_hang_when_the_drone_is_gone():
     closing.join(timeout=6.0)                                    # land and streamoff: one 1 s try each
     assert not closing.is_alive(), "close() hung"
     assert not link.connected and DjiSockets._active is None
-    assert link.health().command_timeouts == 0 or link.events()[-1].kind == "command_timeout"
+    assert ("command_timeout", "land") in [(e.kind, e.detail) for e in link.events()]   # it tried, once
 
 
-def test_one_link_per_process_and_not_beside_a_plain_djitellopy(fake, link):
+def test_one_link_per_process(fake, link):
     with pytest.raises(TelloLinkError, match="another link"):
         TelloLink(link_config(fake)).connect()
 
