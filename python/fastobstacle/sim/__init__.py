@@ -28,9 +28,11 @@ from .lidar import Lidar, LidarConfig, LidarScan  # noqa: E402
 from .scene import (TARGET_BOX, Light, Obstacle, Opening, Part, Path, Room, Scene, box, build_mjcf, chair,  # noqa: E402
                     field_test_box, pillar, quadrotor, shelf, table, tall_object, valley, wall)
 from .world import Frame, Poses, World  # noqa: E402
+from ..tello_sim import FakeTello, FakeTelloConfig  # noqa: E402  (the Tello SDK simulator lives beside the link)
 
 __all__ = [
-    "CATEGORIES", "TARGET_BOX", "TELLO_HFOV_DEG", "CameraConfig", "CorridorLabel", "Flight", "Frame", "Lidar",
+    "CATEGORIES", "TARGET_BOX", "TELLO_HFOV_DEG", "CameraConfig", "CorridorLabel", "FakeTello", "FakeTelloConfig",
+    "Flight", "Frame", "Lidar",
     "LidarConfig", "LidarScan", "Light", "Obstacle", "Opening", "Part", "Path", "Poses", "Room", "Scene",
     "TargetLabel", "Trajectory", "World", "box", "box_corners", "build_mjcf", "chair", "corridor", "depth_to_png",
     "field_test_box", "fly", "invert", "make_flight", "mover", "pillar", "quadrotor", "random_free_pose",
