@@ -135,7 +135,7 @@ def densedepth_loss(pred, target, valid):
 
 
 def train(data: Path, out: Path, *, epochs: int = 20, batch: int = 16, lr: float = 1e-3, seed: int = 0,
-          width: int = 16, val_fraction: float = 0.1, threads: int | None = None) -> dict:
+          width: int = 16, val_fraction: float = 0.1, threads: int | None = None, checkpoint: bool = False) -> dict:
     torch = _torch()
     from tqdm import tqdm
 
@@ -185,8 +185,14 @@ def train(data: Path, out: Path, *, epochs: int = 20, batch: int = 16, lr: float
         history.append(total / len(train_idx))
         log.info("epoch %d: loss %.4f", epoch + 1, history[-1])
         print(f"epoch {epoch + 1}/{epochs}: train loss {history[-1]:.4f}")
-    wall = time.time() - t_start
+        if checkpoint:
+            # A usable model after every epoch: long CPU runs can be stopped and still leave one.
+            _save(model, out, data, pairs, train_idx, n_val, epoch + 1, batch, lr, seed, width, time.time() - t_start, history)
+            model.train()
+    return _save(model, out, data, pairs, train_idx, n_val, epochs, batch, lr, seed, width, time.time() - t_start, history)
 
+
+def _save(model, out: Path, data, pairs, train_idx, n_val, epochs, batch, lr, seed, width, wall, history) -> dict:
     model.eval()
     out.parent.mkdir(parents=True, exist_ok=True)
     export_onnx(model, out)
@@ -220,10 +226,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--width", type=int, default=16)
     ap.add_argument("--threads", type=int, default=None)
+    ap.add_argument("--checkpoint", action="store_true", help="export the model after every epoch")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     meta = train(args.data, args.out, epochs=args.epochs, batch=args.batch, lr=args.lr, seed=args.seed,
-                 width=args.width, threads=args.threads)
+                 width=args.width, threads=args.threads, checkpoint=args.checkpoint)
     print(json.dumps(meta["train"], indent=2))
     return 0
 
