@@ -11,11 +11,7 @@ parameters: eps 5, min_samples 10, coord_scale 2), as Algorithm 1 meets them.
 from __future__ import annotations
 
 import argparse
-import os
-import platform
-import statistics
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -24,30 +20,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from _reference import algorithm1_reference, sklearn_dbscan_grid  # noqa: E402
 
 import fastobstacle as fo  # noqa: E402
+from _harness import machine, median_ms  # noqa: E402
 from fastobstacle.samples import demo_scene, render_depth  # noqa: E402
-
-
-def median_ms(fn, repeats: int, min_time: float = 0.0) -> float:
-    fn()  # warm up
-    times = []
-    t_end = time.perf_counter() + min_time
-    while len(times) < repeats or time.perf_counter() < t_end:
-        t0 = time.perf_counter()
-        fn()
-        times.append((time.perf_counter() - t0) * 1e3)
-    return statistics.median(times)
-
-
-def machine() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{cpu}, {os.cpu_count()} logical CPUs, Python {platform.python_version()}, fastobstacle {fo.__version__}"
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_algorithm1 import machine  # noqa: E402
+from _harness import machine  # noqa: E402
 
 import fastobstacle as fo  # noqa: E402
 from fastobstacle.monocular import MonocularObstacleDetector  # noqa: E402

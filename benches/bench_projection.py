@@ -24,10 +24,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
-import statistics
-import time
-from pathlib import Path
 
 # One BLAS thread: the baseline's 3×3 matmul gains nothing from threads, and on a busy machine idle-spinning
 # BLAS threads made it 50× slower here. Set before NumPy loads BLAS.
@@ -37,6 +33,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import numpy as np  # noqa: E402
 
 import fastobstacle as fo  # noqa: E402
+from _harness import machine, median_ms  # noqa: E402
 
 
 def scan(n: int, seed: int = 0) -> np.ndarray:
@@ -105,30 +102,6 @@ def numpy_fast(pts, T, cam):
     out = np.zeros(cam.width * cam.height, np.float32)
     out[pix[order]] = z[order]
     return out.reshape(cam.shape)
-
-
-def median_ms(fn, repeats: int, min_time: float = 0.0) -> float:
-    fn()  # warm up
-    times = []
-    t_end = time.perf_counter() + min_time
-    while len(times) < repeats or time.perf_counter() < t_end:
-        t0 = time.perf_counter()
-        fn()
-        times.append((time.perf_counter() - t0) * 1e3)
-    return statistics.median(times)
-
-
-def machine() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return (f"{cpu}, {os.cpu_count()} logical CPUs, Python {platform.python_version()}, NumPy {np.__version__}, "
-            f"fastobstacle {fo.__version__}")
 
 
 def main(argv=None) -> int:
