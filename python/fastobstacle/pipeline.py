@@ -13,16 +13,25 @@ Pieces, each usable alone:
   Forward motion is always cancelled while an obstacle is confirmed.
 - :class:`Pipeline` — the threads, the per-frame latency from capture to decision, and the record of it all.
 
-Frame sources yield ``(frame_rgb, capture_time)`` with ``time.monotonic()`` clocks; see the ``*Source``
-classes. A controller is anything with ``send_rc(lr, fb, ud, yaw)``, ``land()`` and ``link_alive() -> bool``
-(``fastobstacle.tello.TelloLink`` is one).
+Frame sources yield ``(frame_rgb, capture_time)`` with ``time.monotonic()`` clocks; see the ``*_source``
+functions and :class:`TelloSource` / :class:`SimSource`. A controller is anything with
+``send_rc(lr, fb, ud, yaw)``, ``land()`` and either ``link_age_s() -> float`` (seconds since the last sign of
+the drone; the policy's ``link_timeout_s`` is applied to it) or ``link_alive() -> bool``;
+:class:`TelloController` adapts a :class:`fastobstacle.tello.TelloLink`.
+
+Memory stays flat however long the loop runs: the per-frame and per-command history kept in
+:class:`PipelineStats` is a bounded window (``history`` entries); whatever must be kept in full goes to the
+``on_record`` callback (the recorder writes it to disk as JSON lines).
 """
 
 from __future__ import annotations
 
+import inspect
 import logging
+import math
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -106,6 +115,10 @@ class DebounceConfig:
                 raise InvalidInputError(f"{name}: must be a finite number ≥ 0, got {v!r}")
 
 
+#: Seconds of floating-point slack in duration comparisons.
+_TIME_EPS = 1e-9
+
+
 class Debouncer:
     """Turns raw per-frame decisions into a confirmed state with the 0.5 s rule and hysteresis."""
 
@@ -122,7 +135,8 @@ class Debouncer:
         if self._since is None:
             self._since = t
         need = self.config.on_after_s if raw else self.config.off_after_s
-        if t - self._since >= need:
+        # The tolerance keeps frame times like 2.3 − 2.0 (= 0.2999…) from missing an exact 0.3 s.
+        if t - self._since >= need - _TIME_EPS:
             self.confirmed = raw
             self._since = None
         return self.confirmed
@@ -143,7 +157,7 @@ def debounce_events(times: np.ndarray, raw: np.ndarray, min_duration: float = 0.
             while j + 1 < out.size and out[j + 1] == out[i]:
                 j += 1
             end = times[j + 1] if j + 1 < out.size else times[j] + (times[j] - times[j - 1] if j > 0 else 0.0)
-            if out[i] == value and end - times[i] < min_duration and not (value is False and (i == 0 or j == out.size - 1)):
+            if out[i] == value and end - times[i] < min_duration - _TIME_EPS and not (value is False and (i == 0 or j == out.size - 1)):
                 out[i:j + 1] = not value
             i = j + 1
     return out
@@ -232,7 +246,7 @@ class SafetyPolicy:
 class Controller(Protocol):
     def send_rc(self, lr: int, fb: int, ud: int, yaw: int) -> None: ...
     def land(self) -> None: ...
-    def link_alive(self) -> bool: ...
+    def link_alive(self) -> bool: ...   # or link_age_s() -> float, preferred when present
 
 
 @dataclass
@@ -250,50 +264,115 @@ class FrameRecord:
         return (self.t_decision - self.t_capture) * 1e3
 
 
+#: Frame records and commands kept in memory by default (the newest; older ones only reach ``on_record``).
+DEFAULT_HISTORY = 2000
+
+
 @dataclass
 class PipelineStats:
     frames_captured: int = 0
     frames_processed: int = 0
     frames_dropped: int = 0
     perception_errors: int = 0
-    records: list[FrameRecord] = field(default_factory=list)
-    commands: list[tuple[float, RC | None, str]] = field(default_factory=list)
+    commands_sent: int = 0
+    #: The newest frame records and commands, bounded so that a long flight does not grow memory.
+    records: deque = field(default_factory=lambda: deque(maxlen=DEFAULT_HISTORY))
+    commands: deque = field(default_factory=lambda: deque(maxlen=DEFAULT_HISTORY))
+    #: Every change of the safety state: (seconds since start, state), all of them (they are few).
+    transitions: list[tuple[float, str]] = field(default_factory=list)
+    #: Running latency totals over every processed frame (not only the window).
+    latency_sum_ms: float = 0.0
+    latency_max_ms: float = 0.0
 
     def latency_ms(self) -> np.ndarray:
+        """Capture-to-decision latency of the frames in the window."""
         return np.array([r.latency_ms for r in self.records])
 
+    @property
+    def latency_mean_ms(self) -> float:
+        return self.latency_sum_ms / self.frames_processed if self.frames_processed else math.nan
 
-Perceive = Callable[[np.ndarray], tuple[bool, float]]
+
+Perceive = Callable[[np.ndarray], tuple]
 Pilot = Callable[[float], RC]
 
 
 class Pipeline:
     """Capture, perception and control threads around one :class:`LatestFrame`.
 
-    ``perceive(frame) -> (obstacle, roi_fraction)`` runs on each newest frame (wrap a
-    :class:`~fastobstacle.monocular.MonocularObstacleDetector`); an exception in it is logged, counted and
-    treated as "no decision" — the video-age check then brings the drone to the safe state. ``pilot(t)`` gives
-    the desired rc command; the control loop runs at ``control_hz`` and sends the policy's filtered command.
+    ``perceive(frame) -> (obstacle, roi_fraction[, detail])`` runs on each newest frame (wrap a
+    :class:`~fastobstacle.monocular.MonocularObstacleDetector`, see ``fastobstacle.fly.monocular_perception``);
+    an exception in it is logged, counted and treated as "no decision" — the video-age check then brings the
+    drone to the safe state within ``safety.video_timeout_s`` (+ one control period). ``pilot(t)`` gives the
+    desired rc command; the control loop runs at ``control_hz`` and sends the policy's filtered command.
+
+    Callbacks (each called from the thread named; keep them short, an exception in one is logged and does not
+    stop the loop): ``on_record(dict)`` with every frame decision, safety-state change and perception error
+    (perception and control threads); ``on_frame(frame, record, detail)`` after each decision (perception
+    thread: the recorder draws and writes the annotated video there); ``on_command(t, rc, state)`` with every
+    command sent (control thread).
     """
 
     def __init__(self, source: Iterator[tuple[np.ndarray, float]], perceive: Perceive, controller: Controller, pilot: Pilot, *,
                  safety: SafetyConfig = SafetyConfig(), debounce: DebounceConfig = DebounceConfig(), control_hz: float = 20.0,
-                 on_record: Callable[[dict], None] | None = None) -> None:
-        if not control_hz > 0:
-            raise InvalidInputError(f"control_hz: must be > 0, got {control_hz}")
+                 on_record: Callable[[dict], None] | None = None,
+                 on_frame: Callable[[np.ndarray, FrameRecord, Any], None] | None = None,
+                 on_command: Callable[[float, RC | None, str], None] | None = None,
+                 history: int = DEFAULT_HISTORY) -> None:
+        if not (isinstance(control_hz, (int, float)) and math.isfinite(control_hz) and control_hz > 0):
+            raise InvalidInputError(f"control_hz: must be a finite number > 0, got {control_hz!r}")
+        if not callable(perceive):
+            raise InvalidInputError(f"perceive: expected a callable frame -> (obstacle, roi_fraction), got {type(perceive).__name__}")
+        if not callable(pilot):
+            raise InvalidInputError(f"pilot: expected a callable t -> (lr, fb, ud, yaw), got {type(pilot).__name__}")
+        for name in ("send_rc", "land"):
+            if not callable(getattr(controller, name, None)):
+                raise InvalidInputError(f"controller: needs a {name}() method, got {type(controller).__name__}")
+        if not (callable(getattr(controller, "link_age_s", None)) or callable(getattr(controller, "link_alive", None))):
+            raise InvalidInputError(f"controller: needs link_age_s() or link_alive(), got {type(controller).__name__}")
+        if isinstance(history, bool) or not isinstance(history, int) or history < 1:
+            raise InvalidInputError(f"history: expected an integer ≥ 1, got {history!r}")
+        if not isinstance(safety, SafetyConfig):
+            raise InvalidInputError(f"safety: expected a SafetyConfig, got {type(safety).__name__}")
+        if not isinstance(debounce, DebounceConfig):
+            raise InvalidInputError(f"debounce: expected a DebounceConfig, got {type(debounce).__name__}")
         self.source, self.perceive, self.controller, self.pilot = source, perceive, controller, pilot
         self.policy = SafetyPolicy(safety)
         self.debouncer = Debouncer(debounce)
         self.control_hz = float(control_hz)
-        self.on_record = on_record
+        self.on_record, self.on_frame, self.on_command = on_record, on_frame, on_command
         self.mailbox = LatestFrame()
-        self.stats = PipelineStats()
+        self.stats = PipelineStats(records=deque(maxlen=history), commands=deque(maxlen=history))
         self._stop = threading.Event()
         self._confirmed = False
         self._last_decision_capture: float | None = None
         self._lock = threading.Lock()
         self._threads: list[threading.Thread] = []
+        self.state = "starting"
         self.t_start = time.monotonic()
+
+    # --- helpers -----------------------------------------------------------------------------------------
+    def _emit(self, callback: Callable | None, *args: Any) -> None:
+        if callback is None:
+            return
+        try:
+            callback(*args)
+        except Exception:   # a broken recorder must not take the flight down
+            log.exception("pipeline callback %r failed", getattr(callback, "__name__", callback))
+
+    def _link_ok(self) -> bool:
+        c = self.controller
+        age_fn = getattr(c, "link_age_s", None)
+        if callable(age_fn):
+            return float(age_fn()) <= self.policy.config.link_timeout_s
+        return bool(c.link_alive())
+
+    def video_age_s(self, now: float | None = None) -> float:
+        """Seconds since the capture time of the newest frame that got a decision (since start before any)."""
+        now = time.monotonic() if now is None else now
+        with self._lock:
+            last = self._last_decision_capture
+        return now - (last if last is not None else self.t_start)
 
     # --- threads -----------------------------------------------------------------------------------------
     def _capture(self) -> None:
@@ -306,7 +385,7 @@ class Pipeline:
         except Exception:  # a broken source is a lost video, which the control loop handles
             log.exception("frame source failed")
         finally:
-            log.info("capture ended")
+            log.info("capture ended after %d frames", self.stats.frames_captured)
 
     def _perception(self) -> None:
         while not self._stop.is_set():
@@ -315,23 +394,30 @@ class Pipeline:
                 continue
             t0 = time.monotonic()
             try:
-                raw, roi = self.perceive(item.frame)
-            except Exception:
+                out = self.perceive(item.frame)
+                raw, roi = bool(out[0]), float(out[1])
+                detail = out[2] if len(out) > 2 else None
+            except Exception as exc:
                 self.stats.perception_errors += 1
                 log.exception("perception failed on frame %d", item.seq)
+                self._emit(self.on_record, {"type": "error", "seq": item.seq, "t": round(t0 - self.t_start, 4),
+                                            "error": f"{type(exc).__name__}: {exc}"})
                 continue
             t1 = time.monotonic()
             with self._lock:
-                confirmed = self.debouncer.update(bool(raw), item.t_capture)
+                confirmed = self.debouncer.update(raw, item.t_capture)
                 self._confirmed = confirmed
                 self._last_decision_capture = item.t_capture
-            rec = FrameRecord(item.seq, item.t_capture, t1, bool(raw), confirmed, float(roi), (t1 - t0) * 1e3)
-            self.stats.records.append(rec)
-            self.stats.frames_processed += 1
-            if self.on_record:
-                self.on_record({"type": "frame", "seq": rec.seq, "t": round(rec.t_capture - self.t_start, 4),
-                                "raw": rec.raw_obstacle, "confirmed": rec.confirmed, "roi_fraction": round(rec.roi_fraction, 4),
-                                "latency_ms": round(rec.latency_ms, 3), "perception_ms": round(rec.perception_ms, 3)})
+            rec = FrameRecord(item.seq, item.t_capture, t1, raw, confirmed, roi, (t1 - t0) * 1e3)
+            st = self.stats
+            st.records.append(rec)
+            st.frames_processed += 1
+            st.latency_sum_ms += rec.latency_ms
+            st.latency_max_ms = max(st.latency_max_ms, rec.latency_ms)
+            self._emit(self.on_record, {"type": "frame", "seq": rec.seq, "t": round(rec.t_capture - self.t_start, 4),
+                                        "raw": rec.raw_obstacle, "confirmed": rec.confirmed, "roi_fraction": round(rec.roi_fraction, 4),
+                                        "latency_ms": round(rec.latency_ms, 3), "perception_ms": round(rec.perception_ms, 3)})
+            self._emit(self.on_frame, item.frame, rec, detail)
 
     def _control(self) -> None:
         period = 1.0 / self.control_hz
@@ -341,27 +427,46 @@ class Pipeline:
             now = time.monotonic()
             with self._lock:
                 confirmed = self._confirmed
-                last = self._last_decision_capture
             # Video counts as alive only while fresh decisions arrive: a frozen stream, a dead source and a
             # failing model all age it.
-            age = (now - last) if last is not None else (now - self.t_start)
-            rc, state = self.policy.filter(self.pilot(now - self.t_start), obstacle=confirmed, video_age_s=age,
-                                           link_alive=self.controller.link_alive(), now=now)
-            if rc is None:
-                self.controller.land()
-            else:
-                self.controller.send_rc(*rc)
-            self.stats.commands.append((now - self.t_start, rc, state))
+            try:
+                link_ok = self._link_ok()
+            except Exception:   # a controller that cannot tell is a lost link
+                log.exception("controller health check failed")
+                link_ok = False
+            t = now - self.t_start
+            rc, state = self.policy.filter(self.pilot(t), obstacle=confirmed, video_age_s=self.video_age_s(now),
+                                           link_alive=link_ok, now=now)
+            try:
+                if rc is None:
+                    self.controller.land()
+                else:
+                    self.controller.send_rc(*rc)
+                self.stats.commands_sent += 1
+            except Exception:   # keep commanding: the next pass may get through
+                log.exception("sending %s failed", "land" if rc is None else f"rc {rc}")
+            self.stats.commands.append((t, rc, state))
+            self._emit(self.on_command, t, rc, state)
+            self.state = state
             if state != last_state:
-                log.warning("safety state: %s", state) if state not in ("ok", "disabled") else log.info("safety state: %s", state)
-                if self.on_record:
-                    self.on_record({"type": "state", "t": round(now - self.t_start, 4), "state": state, "rc": rc})
+                if state in ("ok", "disabled"):
+                    log.info("safety state: %s", state)
+                else:
+                    log.warning("safety state: %s (%.2f s after start)", state, t)
+                self.stats.transitions.append((t, state))
+                self._emit(self.on_record, {"type": "state", "t": round(t, 4), "state": state,
+                                            "rc": None if rc is None else list(rc), "land": rc is None})
                 last_state = state
             next_t += period
-            time.sleep(max(0.0, next_t - time.monotonic()))
+            delay = next_t - time.monotonic()
+            if delay < -period:   # fell far behind (a stall): do not burst the missed passes
+                next_t = time.monotonic()
+            self._stop.wait(max(0.0, delay))
 
     # --- lifecycle ---------------------------------------------------------------------------------------
     def start(self) -> Pipeline:
+        if self._threads:
+            raise RuntimeError("start: this pipeline was started already (make a new one)")
         self.t_start = time.monotonic()
         for name, fn in (("capture", self._capture), ("perception", self._perception), ("control", self._control)):
             t = threading.Thread(target=fn, name=f"fastobstacle-{name}", daemon=True)
@@ -370,10 +475,22 @@ class Pipeline:
         return self
 
     def stop(self, timeout: float = 2.0) -> PipelineStats:
+        """Stops the three threads (a source with ``close()`` is closed so that a waiting capture ends)."""
         self._stop.set()
         self.mailbox.close()
+        # A plain generator cannot be closed from another thread while it runs; it ends when the capture loop
+        # sees the stop flag. Sources that can block (TelloSource) have a thread-safe close().
+        close = None if inspect.isgenerator(self.source) else getattr(self.source, "close", None)
+        if callable(close):
+            try:
+                close()
+            except Exception:
+                log.exception("closing the frame source failed")
         for t in self._threads:
-            t.join(timeout)
+            if t is not threading.current_thread():
+                t.join(timeout)
+                if t.is_alive():
+                    log.warning("thread %s did not stop within %.1f s", t.name, timeout)
         self.stats.frames_dropped = self.mailbox.dropped
         return self.stats
 
@@ -458,3 +575,87 @@ def array_source(frames: list[np.ndarray], *, fps: float = 30.0, realtime: bool 
         if realtime:
             time.sleep(max(0.0, t0 + k / fps - time.monotonic()))
         yield f, time.monotonic()
+
+
+class TelloSource:
+    """The newest frames of a :class:`fastobstacle.tello.TelloLink` (djitellopy's decoder thread behind it):
+    yields each new frame once, with the time the link first saw it. Iterating ends on :meth:`close`; a
+    silent stream just yields nothing (the pipeline's video-age check acts on that)."""
+
+    def __init__(self, link: Any, *, poll_s: float = 0.004) -> None:
+        if not callable(getattr(link, "frame", None)):
+            raise InvalidInputError(f"link: expected a TelloLink (with frame()), got {type(link).__name__}")
+        if not (isinstance(poll_s, (int, float)) and 0 < poll_s <= 1):
+            raise InvalidInputError(f"poll_s: expected seconds in (0, 1], got {poll_s!r}")
+        self.link, self.poll_s = link, float(poll_s)
+        self._closed = threading.Event()
+
+    def __iter__(self) -> Iterator[tuple[np.ndarray, float]]:
+        last = None
+        while not self._closed.is_set():
+            frame = self.link.frame()
+            if frame is not None and frame is not last:
+                last = frame
+                yield frame, time.monotonic()
+            else:
+                self._closed.wait(self.poll_s)
+
+    def close(self) -> None:
+        self._closed.set()
+
+
+class TelloController:
+    """A :class:`fastobstacle.tello.TelloLink` as the pipeline's controller. ``land()`` runs in its own thread
+    (the drone answers only once it is down, seconds later), so the control loop keeps its rate;
+    ``link_age_s()`` is the age of the newest state packet."""
+
+    def __init__(self, link: Any) -> None:
+        for name in ("send_rc", "land", "state_age"):
+            if not callable(getattr(link, name, None)):
+                raise InvalidInputError(f"link: expected a TelloLink (with {name}()), got {type(link).__name__}")
+        self.link = link
+        self._landing: threading.Thread | None = None
+        self.lands = 0
+
+    def send_rc(self, lr: int, fb: int, ud: int, yaw: int) -> None:
+        self.link.send_rc(lr, fb, ud, yaw)
+
+    def land(self) -> None:
+        if self._landing is not None and self._landing.is_alive():
+            return
+        self.lands += 1
+
+        def go() -> None:
+            try:
+                self.link.land()
+            except Exception as exc:   # lost link: the drone lands by itself after 15 s without commands
+                log.warning("land failed: %s", exc)
+
+        self._landing = threading.Thread(target=go, name="fastobstacle-land", daemon=True)
+        self._landing.start()
+
+    def link_age_s(self) -> float:
+        return float(self.link.state_age())
+
+    def join(self, timeout: float = 5.0) -> None:
+        if self._landing is not None:
+            self._landing.join(timeout)
+
+
+def sim_flight_source(flight: Any, camera: Any = None, *, fps: float = 10.0, realtime: bool = True,
+                      depth_out: dict | None = None) -> Iterator[tuple[np.ndarray, float]]:
+    """RGB frames of a simulated flight (``fastobstacle.sim.make_flight``) rendered along its trajectory, at
+    ``fps``. With ``depth_out`` (a dict), the ground-truth depth of the frame just yielded is stored under
+    ``"depth"`` (for an oracle perception in the same thread order)."""
+    from . import sim
+
+    if not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
+        raise InvalidInputError(f"fps: must be a finite number > 0, got {fps!r}")
+    camera = sim.CameraConfig(320, 240) if camera is None else camera
+    t0 = time.monotonic()
+    for k, (t, frame, _label) in enumerate(sim.fly(flight, camera, fps=fps)):
+        if realtime:
+            time.sleep(max(0.0, t0 + k / fps - time.monotonic()))
+        if depth_out is not None:
+            depth_out["depth"] = frame.depth
+        yield frame.rgb, time.monotonic()

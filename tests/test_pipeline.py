@@ -1,0 +1,335 @@
+"""fastobstacle.pipeline: the latest-frame mailbox, the 0.5 s debouncer, the safety policy, the three-thread loop
+and the frame sources. The loop is driven with in-memory frames and a recording controller here; the real
+link (djitellopy against FakeTello) drives it in tests/test_fly.py."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import cv2
+import numpy as np
+import pytest
+
+from fastobstacle import InvalidInputError
+from fastobstacle.pipeline import (
+    DebounceConfig, Debouncer, LatestFrame, Pipeline, SafetyConfig, SafetyPolicy, array_source, debounce_events,
+    image_folder_source, video_file_source,
+)
+
+
+def wait_until(pred, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if pred():
+            return True
+        time.sleep(0.01)
+    return pred()
+
+
+# ------------------------------------------------------------------------------------------- LatestFrame
+
+def test_latest_frame_newest_wins_and_drops_are_counted():
+    box = LatestFrame()
+    for k in range(5):
+        box.put(np.full((2, 2), k), t_capture=float(k))
+    item = box.take(timeout=0.1)
+    assert item is not None and item.frame[0, 0] == 4 and item.t_capture == 4.0
+    assert box.dropped == 4                      # frames 0..3 were overwritten before anyone took them
+    assert box.take(timeout=0.05) is None        # nothing newer: a timeout, not the same frame again
+    box.put(np.zeros((2, 2)), 5.0)
+    assert box.take(timeout=0.1).t_capture == 5.0
+    assert box.dropped == 4                      # a taken frame that is replaced is not a drop
+
+
+def test_latest_frame_take_wakes_on_put_and_on_close():
+    box = LatestFrame()
+    got = []
+    th = threading.Thread(target=lambda: got.append(box.take(timeout=5.0)))
+    th.start()
+    time.sleep(0.05)
+    box.put(np.ones(3), 1.0)
+    th.join(2.0)
+    assert not th.is_alive() and got[0].t_capture == 1.0
+    th = threading.Thread(target=lambda: got.append(box.take(timeout=5.0)))
+    th.start()
+    time.sleep(0.05)
+    box.close()
+    th.join(2.0)
+    assert not th.is_alive() and got[1] is None
+
+
+# ------------------------------------------------------------------------------------------- Debouncer
+
+def test_debouncer_confirms_after_half_a_second_and_releases_with_hysteresis():
+    d = Debouncer(DebounceConfig(on_after_s=0.5, off_after_s=0.3))
+    t = np.round(np.arange(0, 3.0, 0.1), 6)
+    raw = (t >= 0.5) & (t < 2.0)
+    out = [d.update(bool(r), float(x)) for r, x in zip(raw, t)]
+    on = t[np.argmax(out)]
+    assert on == pytest.approx(1.0)               # obstacle seen from 0.5 s, confirmed 0.5 s later
+    off = t[np.flatnonzero(out)[-1] + 1]
+    assert off == pytest.approx(2.3)              # clear from 2.0 s, released 0.3 s later
+
+
+def test_debouncer_ignores_a_short_event_and_a_short_gap():
+    d = Debouncer()
+    seq = [(0.0, True), (0.2, True), (0.4, False), (0.6, False)]   # 0.4 s of obstacle: ignored
+    assert not any(d.update(r, t) for t, r in seq)
+    d = Debouncer()
+    for k in range(8):
+        d.update(True, k * 0.1)
+    assert d.confirmed
+    assert d.update(False, 0.8) and d.update(False, 1.1) and d.update(True, 1.2)   # 0.4 s gap: still confirmed
+    assert d.confirmed
+
+
+def test_debounce_config_validates():
+    with pytest.raises(InvalidInputError, match="on_after_s"):
+        DebounceConfig(on_after_s=-1)
+    with pytest.raises(InvalidInputError, match="off_after_s"):
+        DebounceConfig(off_after_s=float("nan"))
+
+
+def test_debounce_events_removes_short_events_and_fills_short_gaps():
+    t = np.arange(30) * 0.1
+    raw = np.zeros(30, bool)
+    raw[2:6] = True          # 0.4 s: removed
+    raw[10:16] = True        # 0.6 s: kept
+    raw[18:25] = True        # 0.7 s, after a 0.2 s gap: the gap is filled
+    out = debounce_events(t, raw, 0.5)
+    assert not out[2:6].any()
+    assert out[10:25].all()
+    assert not out[25:].any() and not out[:10].any()
+    # A leading or trailing clear run is never "filled" however short it is.
+    raw = np.ones(10, bool)
+    raw[:2] = False
+    raw[-2:] = False
+    out = debounce_events(np.arange(10) * 0.1, raw, 0.5)
+    assert not out[:2].any() and not out[-2:].any() and out[2:8].all()
+    assert debounce_events(np.array([]), np.array([], bool)).size == 0
+
+
+def test_debounce_events_exactly_half_a_second_survives():
+    t = np.arange(20) * 0.1
+    raw = np.zeros(20, bool)
+    raw[5:10] = True         # frames at 0.5..0.9, the event lasts until the next frame at 1.0: 0.5 s
+    assert debounce_events(t, raw, 0.5)[5:10].all()
+
+
+# ------------------------------------------------------------------------------------------- SafetyPolicy
+
+def test_safety_policy_hover_cancels_forward_motion_only_while_confirmed():
+    p = SafetyPolicy(SafetyConfig(on_obstacle="hover"))
+    rc, st = p.filter((10, 40, 5, 20), obstacle=False, video_age_s=0.1, link_alive=True, now=0.0)
+    assert rc == (10, 40, 5, 20) and st == "ok"
+    rc, st = p.filter((10, 40, 5, 20), obstacle=True, video_age_s=0.1, link_alive=True, now=0.1)
+    assert rc == (0, 0, 0, 0) and st == "obstacle"
+    rc, _ = p.filter((0, -30, 0, 0), obstacle=True, video_age_s=0.1, link_alive=True, now=0.2)
+    assert rc == (0, -30, 0, 0)                     # backing away from it stays allowed
+    rc, st = p.filter((10, 40, 5, 20), obstacle=False, video_age_s=0.1, link_alive=True, now=0.3)
+    assert rc == (10, 40, 5, 20) and st == "ok"
+
+
+def test_safety_policy_back_off_then_hover():
+    p = SafetyPolicy(SafetyConfig(on_obstacle="back_off", back_off_speed=25, back_off_s=0.5))
+    assert p.filter((0, 50, 0, 0), obstacle=True, video_age_s=0, link_alive=True, now=10.0)[0] == (0, -25, 0, 0)
+    assert p.filter((0, 50, 0, 0), obstacle=True, video_age_s=0, link_alive=True, now=10.4)[0] == (0, -25, 0, 0)
+    assert p.filter((0, 50, 0, 0), obstacle=True, video_age_s=0, link_alive=True, now=10.6)[0] == (0, 0, 0, 0)
+
+
+def test_safety_policy_video_and_link_loss_and_land_once():
+    cfg = SafetyConfig(on_video_loss="hover", on_link_loss="land", video_timeout_s=1.0)
+    p = SafetyPolicy(cfg)
+    assert p.filter((0, 50, 0, 0), obstacle=False, video_age_s=1.01, link_alive=True, now=0)[1] == "video_lost"
+    assert p.filter((0, 50, 0, 0), obstacle=False, video_age_s=1.01, link_alive=True, now=0)[0] == (0, 0, 0, 0)
+    rc, st = p.filter((0, 50, 0, 0), obstacle=False, video_age_s=0, link_alive=False, now=1)
+    assert rc is None and st == "link_lost"          # land, once
+    rc, st = p.filter((0, 50, 0, 0), obstacle=False, video_age_s=0, link_alive=True, now=2)
+    assert rc == (0, 0, 0, 0) and st == "landed"     # and it stays down whatever the pilot wants
+    p = SafetyPolicy(SafetyConfig(enabled=False))
+    assert p.filter((0, 50, 0, 0), obstacle=True, video_age_s=9, link_alive=False, now=0) == ((0, 50, 0, 0), "disabled")
+
+
+def test_safety_config_validates_naming_the_field():
+    with pytest.raises(InvalidInputError, match="on_obstacle"):
+        SafetyConfig(on_obstacle="panic")
+    with pytest.raises(InvalidInputError, match="video_timeout_s"):
+        SafetyConfig(video_timeout_s=0)
+    with pytest.raises(InvalidInputError, match="back_off_speed"):
+        SafetyConfig(back_off_speed=150)
+    with pytest.raises(AttributeError):
+        SafetyConfig().enabled = False  # frozen
+
+
+# ------------------------------------------------------------------------------------------- Pipeline
+
+class RecordingController:
+    """The pipeline's controller interface, recording what it is told (the real link: tests/test_fly.py)."""
+
+    def __init__(self) -> None:
+        self.rc: list[tuple[float, tuple]] = []
+        self.lands: list[float] = []
+        self.alive = True
+
+    def send_rc(self, *rc):
+        self.rc.append((time.monotonic(), rc))
+
+    def land(self):
+        self.lands.append(time.monotonic())
+
+    def link_alive(self):
+        return self.alive
+
+
+def frames(n: int, value: int = 0):
+    return [np.full((8, 8, 3), value, np.uint8) for _ in range(n)]
+
+
+def test_pipeline_confirms_an_obstacle_and_hovers_with_latency_recorded():
+    ctl = RecordingController()
+    seen = []
+
+    def perceive(f):
+        return bool(f[0, 0, 0] > 0), 0.9 if f[0, 0, 0] else 0.0
+
+    src = array_source(frames(10) + frames(40, 255), fps=30)
+    records = []
+    pipe = Pipeline(src, perceive, ctl, lambda t: (0, 40, 0, 0), on_record=records.append,
+                    on_frame=lambda f, r, d: seen.append(r.seq), safety=SafetyConfig(video_timeout_s=5.0))
+    with pipe:
+        assert wait_until(lambda: any(r.get("state") == "obstacle" for r in records), 5.0)
+        assert wait_until(lambda: pipe.stats.frames_captured == 50, 5.0)
+        time.sleep(0.1)
+    stats = pipe.stats
+    assert stats.frames_captured == 50 and stats.frames_processed >= 20
+    assert stats.frames_processed + stats.frames_dropped == stats.frames_captured
+    assert stats.records and all(r.latency_ms >= 0 for r in stats.records)
+    assert stats.latency_mean_ms >= 0 and stats.latency_max_ms >= stats.latency_mean_ms
+    # Forward until the obstacle was confirmed, hover after.
+    sent = [rc for _, rc in ctl.rc]
+    assert sent[0] == (0, 40, 0, 0) and sent[-1] == (0, 0, 0, 0)
+    first_obstacle = next(r for r in records if r["type"] == "frame" and r["raw"])
+    confirmed = next(r for r in records if r["type"] == "frame" and r["confirmed"])
+    assert confirmed["t"] - first_obstacle["t"] >= 0.5 - 1e-6     # the 0.5 s rule, on capture times
+    assert [s for _, s in stats.transitions][:2] == ["ok", "obstacle"]
+    assert seen and seen == sorted(seen)                             # on_frame saw each decision, in order
+
+
+def test_pipeline_perception_exception_leads_to_video_lost_within_the_timeout():
+    ctl = RecordingController()
+    fail = threading.Event()
+
+    def perceive(f):
+        if fail.is_set():
+            raise RuntimeError("model blew up")
+        return False, 0.0
+
+    def source():
+        while True:
+            yield np.zeros((4, 4, 3), np.uint8), time.monotonic()
+            time.sleep(0.02)
+
+    records = []
+    pipe = Pipeline(source(), perceive, ctl, lambda t: (0, 30, 0, 0), on_record=records.append,
+                    safety=SafetyConfig(video_timeout_s=0.4))
+    with pipe:
+        assert wait_until(lambda: pipe.stats.frames_processed > 5, 5.0)
+        t_fail = time.monotonic()
+        fail.set()
+        assert wait_until(lambda: pipe.state == "video_lost", 5.0)
+        t_safe = next(t for t, rc in ctl.rc if t > t_fail and rc == (0, 0, 0, 0))
+    assert pipe.stats.perception_errors > 0
+    assert any(r["type"] == "error" and "model blew up" in r["error"] for r in records)
+    # Stated bound: video_timeout_s plus one control period (and the frame interval before the failure).
+    assert t_safe - t_fail <= 0.4 + 1 / 20 + 0.02 + 0.25   # 0.25 s of scheduling slack on a loaded machine
+
+
+def test_pipeline_link_loss_lands_once_and_link_age_timeout_is_used():
+    class AgeController(RecordingController):
+        age = 0.0
+
+        def link_age_s(self):
+            return self.age
+
+    ctl = AgeController()
+    pipe = Pipeline(array_source(frames(200), fps=50), lambda f: (False, 0.0), ctl, lambda t: (0, 30, 0, 0),
+                    safety=SafetyConfig(link_timeout_s=0.5, on_link_loss="land"))
+    with pipe:
+        assert wait_until(lambda: len(ctl.rc) > 3, 5.0)
+        ctl.age = 0.49
+        time.sleep(0.15)
+        assert not ctl.lands                       # within link_timeout_s: still flying
+        ctl.age = 0.6
+        assert wait_until(lambda: bool(ctl.lands), 2.0)
+        time.sleep(0.2)
+    assert len(ctl.lands) == 1 and pipe.state == "landed"
+
+
+def test_pipeline_without_the_policy_passes_the_pilot_through():
+    ctl = RecordingController()
+    pipe = Pipeline(array_source(frames(60, 255), fps=60), lambda f: (True, 1.0), ctl, lambda t: (0, 40, 0, 0),
+                    safety=SafetyConfig(enabled=False))
+    pipe.run(1.3)
+    assert ctl.rc and all(rc == (0, 40, 0, 0) for _, rc in ctl.rc)
+    assert pipe.debouncer.confirmed                # the obstacle was confirmed, and ignored
+
+
+def test_pipeline_history_is_bounded():
+    ctl = RecordingController()
+    pipe = Pipeline(array_source(frames(300), realtime=False), lambda f: (False, 0.0), ctl, lambda t: (0, 0, 0, 0),
+                    history=50)
+    with pipe:
+        assert wait_until(lambda: pipe.stats.frames_captured == 300, 5.0)
+        time.sleep(0.1)
+    assert len(pipe.stats.records) <= 50 and len(pipe.stats.commands) <= 50
+
+
+def test_pipeline_validates_its_arguments():
+    ctl = RecordingController()
+    with pytest.raises(InvalidInputError, match="control_hz"):
+        Pipeline(iter(()), lambda f: (False, 0), ctl, lambda t: (0, 0, 0, 0), control_hz=0)
+    with pytest.raises(InvalidInputError, match="controller"):
+        Pipeline(iter(()), lambda f: (False, 0), object(), lambda t: (0, 0, 0, 0))
+    with pytest.raises(InvalidInputError, match="perceive"):
+        Pipeline(iter(()), None, ctl, lambda t: (0, 0, 0, 0))
+    with pytest.raises(InvalidInputError, match="history"):
+        Pipeline(iter(()), lambda f: (False, 0), ctl, lambda t: (0, 0, 0, 0), history=0)
+
+
+def test_a_callback_that_raises_does_not_stop_the_loop():
+    ctl = RecordingController()
+
+    def bad(*a):
+        raise ValueError("recorder broke")
+
+    pipe = Pipeline(array_source(frames(30), fps=60), lambda f: (False, 0.0), ctl, lambda t: (0, 0, 0, 0),
+                    on_record=bad, on_frame=bad, on_command=bad)
+    pipe.run(0.8)
+    assert pipe.stats.frames_processed > 5 and len(ctl.rc) > 5
+
+
+# ------------------------------------------------------------------------------------------- sources
+
+def test_image_folder_and_video_file_sources_give_rgb(tmp_path):
+    bgr = np.zeros((48, 64, 3), np.uint8)
+    bgr[..., 2] = 200                               # red in OpenCV's BGR
+    for k in range(3):
+        cv2.imwrite(str(tmp_path / f"{k:03d}.png"), bgr)
+    out = list(image_folder_source(tmp_path, realtime=False))
+    assert len(out) == 3 and out[0][0][0, 0].tolist() == [200, 0, 0]   # RGB order
+    assert out[0][1] <= out[1][1] <= out[2][1]
+    video = tmp_path / "v.mp4"
+    w = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"mp4v"), 10.0, (64, 48))
+    for _ in range(5):
+        w.write(bgr)
+    w.release()
+    got = list(video_file_source(video, realtime=False))
+    assert len(got) == 5 and got[0][0].shape == (48, 64, 3)
+    assert got[0][0][24, 32, 0] > 150 and got[0][0][24, 32, 2] < 60
+    with pytest.raises(InvalidInputError, match="path"):
+        list(video_file_source(tmp_path / "missing.mp4"))
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(InvalidInputError, match="folder"):
+        list(image_folder_source(empty))
