@@ -8,6 +8,9 @@ Subcommands:
   lidar-view  A KITTI-format frame's image with its projected LiDAR depth and each densified variant.
   sim       Data sets from the simulated world (needs the ``sim`` extra): ``sim depth``, ``sim flights``,
             ``sim drones``.
+  fly       The closed loop: ``fly --sim`` (FakeTello + djitellopy + MuJoCo world), ``fly --tello`` (a real
+            drone at 192.168.10.1), ``fly --soak N`` (memory over N frames of the whole loop).
+  eval flights  SPEC §8's flight benchmark in the simulated world, beside the paper's table.
 """
 
 from __future__ import annotations
@@ -296,6 +299,99 @@ def _cmd_lidar_view(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_fly(args: argparse.Namespace) -> int:
+    from dataclasses import replace as _replace
+
+    from . import fly as fl
+    from .pipeline import SafetyConfig
+
+    modes = [m for m in ("sim", "tello", "soak") if getattr(args, m)]
+    if len(modes) != 1:
+        raise ValueError("fly: give exactly one of --sim, --tello, --soak N")
+    safety = SafetyConfig(on_obstacle=args.on_obstacle, enabled=not args.no_safety)
+    if args.tello:
+        print("fly --tello: connecting to the drone at 192.168.10.1 (its Wi-Fi must be joined)")
+        ok, why = fl.gui_available()
+        headless = args.headless or not ok
+        if not ok and not args.headless:
+            print(f"fly --tello: {why}; flying headless (take-off, forward rc {args.forward} for {args.duration} s "
+                  "under the safety policy, land; Ctrl-C lands)")
+        res = fl.fly_tello(out=args.out, preset=args.preset, stop_distance=args.stop_distance, safety=safety,
+                           headless=headless, forward=args.forward, duration_s=args.duration, threads=args.threads)
+        print(json.dumps(res, indent=1, default=str))
+        return 0
+    if args.soak:
+        bar = tqdm(total=args.soak, desc="soak", unit="frame")
+
+        def tick(sample: dict) -> None:
+            bar.n = min(sample["frames"], args.soak)
+            bar.set_postfix(rss_mb=sample["rss_mb"], traced_mb=sample["traced_mb"])
+            bar.refresh()
+
+        res = fl.soak(args.soak, out=args.out, perception=args.soak_perception, threads=args.threads, progress=tick)
+        bar.close()
+        print(json.dumps({k: v for k, v in res.items() if k != "samples"}, indent=1))
+        if args.json:
+            args.json.parent.mkdir(parents=True, exist_ok=True)
+            args.json.write_text(json.dumps(res, indent=1))
+        return 0
+    cfg = fl.FlyConfig(speed=args.speed, perception=args.perception, preset=args.preset, stop_distance=args.stop_distance,
+                       safety=safety, threads=args.threads, record_video=not args.no_video)
+    if args.scenario in ("static", "walls_windows", "any"):
+        kinds = ("static", "walls_windows") if args.scenario == "any" else (args.scenario,)
+        scs = fl.scenarios(args.count, seed=args.seed, kinds=kinds, glass=args.glass)
+    else:
+        kind, _, num = args.scenario.rpartition("-")
+        if kind not in ("static", "walls_windows") or not num.isdigit():
+            raise ValueError(f"--scenario: expected static, walls_windows, any or a name like static-2, got {args.scenario!r}")
+        from .sim import make_flight
+
+        f = make_flight(kind, int(num))
+        scs = [fl.Scenario(args.scenario, kind, int(num), f.scene, tuple(float(v) for v in f.trajectory.positions[0]))]
+    policies = [True, False] if args.both else [not args.no_safety]
+    results = []
+    with fl.SimSession(cfg) as session:
+        for sc in tqdm(scs, desc="fly --sim", unit="scenario"):
+            for on in policies:
+                results.append(session.run(sc, safety=on, out=args.out))
+    summary = fl.summarize(results)
+    print(f"{'scenario':<20} {'policy':<6} {'outcome':<9} {'clearance m':>11} {'at confirm m':>12} {'latency ms':>10}")
+    for r in results:
+        cc = "-" if r.clearance_at_confirm_m is None else f"{r.clearance_at_confirm_m:.2f}"
+        print(f"{r.scenario:<20} {'on' if r.safety else 'off':<6} {r.outcome:<9} {r.clearance_m:>11.2f} {cc:>12} {r.latency_mean_ms:>10.1f}")
+    print(json.dumps(summary, indent=1))
+    args.out.mkdir(parents=True, exist_ok=True)
+    report = {"config": {"speed": cfg.speed, "perception": cfg.perception, "preset": cfg.preset,
+                         "stop_distance": cfg.stop_distance, "on_obstacle": args.on_obstacle},
+              "summary": summary, "runs": [r.to_dict() for r in results]}
+    (args.out / "fly-summary.json").write_text(json.dumps(report, indent=1))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(report, indent=1))
+    print(f"recordings (JSON lines + annotated mp4 per flight) and fly-summary.json in {args.out}")
+    return 0
+
+
+def _cmd_eval_flights(args: argparse.Namespace) -> int:
+    from . import eval_flights as ef
+
+    counts = dict(ef.COUNTS)
+    if args.per_category is not None:
+        counts = {c: args.per_category for c in counts}
+    plan = ef.flight_plan(counts, seed=args.seed, limit=args.limit)
+    modes = tuple(args.modes) if args.modes else ef.DEFAULT_MODES
+    with tqdm(total=len(plan), desc="eval flights", unit="flight") as bar:
+        res = ef.evaluate_flights(plan, modes=modes, fps=args.fps, width=args.size[0], height=args.size[1],
+                                  threads=args.threads, progress=bar.update)
+    print(ef.format_tables(res))
+    print(f"{res['flights']} flights, {res['frames']} frames, {res['timing_s']['wall']} s ({res['timing_s']['per_frame_ms']} ms per frame)")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(res, indent=1))
+        print(f"wrote {args.json}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="fastobstacle", description="Real-time obstacle detection for small drones.")
     ap.add_argument("--version", action="version", version=f"fastobstacle {__version__}")
@@ -342,6 +438,46 @@ def build_parser() -> argparse.ArgumentParser:
     ed.add_argument("--threads", type=int, default=2)
     ed.add_argument("--json", type=Path, default=None, help="write the results as JSON")
     ed.set_defaults(func=_cmd_eval_depth)
+
+    efl = evsub.add_parser("flights", help="SPEC §8's flight benchmark in the simulated world (one verdict per flight)")
+    efl.add_argument("--per-category", type=int, default=None,
+                     help="flights per category instead of SPEC §8's counts (24 static + 10 walls_windows, 54, 24)")
+    efl.add_argument("--limit", type=int, default=None, help="at most this many flights (round-robin over categories)")
+    efl.add_argument("--modes", nargs="+", default=None,
+                     help="model-<preset> / oracle-<preset> with preset reference, metric or center "
+                          "(default: model-reference model-metric model-center oracle-reference oracle-center)")
+    efl.add_argument("--fps", type=float, default=10.0, help="frames per second along each flight (default: %(default)s)")
+    efl.add_argument("--size", type=int, nargs=2, metavar=("W", "H"), default=(320, 240))
+    efl.add_argument("--seed", type=int, default=0)
+    efl.add_argument("--threads", type=int, default=2)
+    efl.add_argument("--json", type=Path, default=None, help="write the results (tables and every verdict) as JSON")
+    efl.set_defaults(func=_cmd_eval_flights)
+
+    fy = sub.add_parser("fly", help="the closed loop: --sim (simulator), --tello (real drone), --soak N (memory)")
+    fy.add_argument("--sim", action="store_true", help="FakeTello + the real djitellopy + the MuJoCo world, on 127.0.0.1")
+    fy.add_argument("--tello", action="store_true", help="a real Tello at 192.168.10.1 (join its Wi-Fi first)")
+    fy.add_argument("--soak", type=int, default=None, metavar="N", help="run the whole loop for N frames, report memory")
+    fy.add_argument("--scenario", default="any", help="static, walls_windows, any (default) or one name like static-2")
+    fy.add_argument("--count", type=int, default=20, help="scenarios for --sim (default: %(default)s)")
+    fy.add_argument("--seed", type=int, default=0, help="first scenario seed (default: %(default)s)")
+    fy.add_argument("--glass", action="store_true", help="allow window panes (invisible to depth) in the scenarios")
+    fy.add_argument("--no-safety", action="store_true", help="fly without the safety policy (the pilot's rc passes)")
+    fy.add_argument("--both", action="store_true", help="--sim: fly every scenario with and without the policy")
+    fy.add_argument("--perception", choices=("model", "oracle"), default="model",
+                    help="model: RGB -> depth model -> Algorithm 1 (default); oracle: the simulator's true depth -> Algorithm 1")
+    fy.add_argument("--preset", choices=("reference", "metric", "center"), default="center", help="(default: %(default)s)")
+    fy.add_argument("--stop-distance", type=float, default=1.5, help="metric presets: metres (default: %(default)s)")
+    fy.add_argument("--on-obstacle", choices=("hover", "back_off", "land"), default="hover")
+    fy.add_argument("--speed", type=int, default=20, help="--sim pilot's forward rc, of 100 (default: %(default)s)")
+    fy.add_argument("--forward", type=int, default=0, help="--tello headless: forward rc to hold (default: 0 = hover)")
+    fy.add_argument("--duration", type=float, default=10.0, help="--tello headless: seconds in the air (default: %(default)s)")
+    fy.add_argument("--headless", action="store_true", help="--tello: no window even if one could open")
+    fy.add_argument("--soak-perception", choices=("model", "algorithm1"), default="model")
+    fy.add_argument("--threads", type=int, default=1, help="onnxruntime threads (default: %(default)s)")
+    fy.add_argument("--no-video", action="store_true", help="record JSON lines only")
+    fy.add_argument("--out", type=Path, default=Path("fastobstacle-fly"), help="recordings folder (default: %(default)s)")
+    fy.add_argument("--json", type=Path, default=None, help="also write the summary here")
+    fy.set_defaults(func=_cmd_fly)
 
     conv = sub.add_parser("darknet2onnx", help="convert a Darknet YOLO (.cfg + .weights) to ONNX")
     conv.add_argument("cfg", type=Path, help="Darknet network description (.cfg)")

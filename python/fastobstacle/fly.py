@@ -1,0 +1,803 @@
+"""Flying: the closed loop of ``fastobstacle fly`` — the same code on FakeTello in the simulated world and on a
+real Tello.
+
+The loop (``fastobstacle.pipeline``): frames from djitellopy through :class:`~fastobstacle.tello.TelloLink`
+→ perception (RGB → depth model → Algorithm 1, or the simulator's true depth → Algorithm 1 as an *oracle*) →
+debouncer (0.5 s) → safety policy → ``rc`` commands back through the link.
+
+In the simulator (:func:`fly_sim`), FakeTello speaks the real SDK over UDP on 127.0.0.1 to the real
+djitellopy; its ``render`` hook draws the MuJoCo world at the simulated drone's pose and its ``collides`` hook
+tests the drone's body (a sphere, :attr:`FlyConfig.body_radius`) against the scene's obstacle geometry
+(:class:`SimHooks`). A scripted pilot flies forward (rc fb > 0) toward an obstacle; a run ends in a
+collision, in a stop (hovering for ``settle_s``), or at ``max_time_s``. Everything runs in real time.
+
+Every flight is recorded (:class:`FlightRecorder`): ``<name>.jsonl`` with every frame decision, safety-state
+change, perception error, command and (in the simulator) pose, and ``<name>.mp4``, the annotated video.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import sys
+import threading
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from ._core import InvalidInputError
+from .obstacle import ObstacleConfig, ObstacleDetector
+from .pipeline import (DebounceConfig, FrameRecord, Pipeline, SafetyConfig, TelloController, TelloSource)
+from .roi import Roi
+
+log = logging.getLogger(__name__)
+
+#: Algorithm 1 presets for flying. ``reference`` and ``metric`` are :class:`ObstacleConfig`'s;
+#: ``center`` is ``metric`` with the ROI on the drone's path — the image centre and a little below, for a
+#: level camera at the drone's own height and a body that reaches below it — instead of the reference's
+#: upper-middle band, and a lower ROI share (0.2): a 60 cm box 1 m ahead fills only part of any ROI.
+PRESETS = ("reference", "metric", "center")
+PERCEPTIONS = ("model", "oracle")
+#: The central ROI of the ``center`` preset, as fractions of the grid (rows, then columns).
+CENTER_ROI = Roi.fractions(0.35, 0.75, 0.3, 0.7)
+#: The ``center`` preset flags an obstacle when more than this share of its ROI is near.
+CENTER_ROI_THRESHOLD = 0.2
+
+
+def obstacle_config(preset: str, *, input_shape: tuple[int, int] = (240, 320), stop_distance: float = 1.5) -> ObstacleConfig:
+    """The Algorithm 1 parameters of a flying preset (:data:`PRESETS`)."""
+    if preset == "reference":
+        return ObstacleConfig.reference(input_shape)
+    if preset == "metric":
+        return ObstacleConfig.metric(0.2, 10.0, stop_distance=stop_distance, input_shape=input_shape)
+    if preset == "center":
+        return replace(ObstacleConfig.metric(0.2, 10.0, stop_distance=stop_distance, input_shape=input_shape), roi=CENTER_ROI,
+                       roi_threshold=CENTER_ROI_THRESHOLD)
+    raise InvalidInputError(f"preset: expected one of {PRESETS}, got {preset!r}")
+
+
+def monocular_perception(detector: Any):
+    """``perceive(frame)`` for the pipeline from a :class:`~fastobstacle.monocular.MonocularObstacleDetector`:
+    RGB frame → ``(obstacle, roi_fraction, MonocularResult)``."""
+    def perceive(frame: np.ndarray):
+        r = detector.detect(frame, color="rgb")
+        return r.is_obstacle, r.obstacle.roi_fraction, r
+    return perceive
+
+
+# ------------------------------------------------------------------------------------------------ sim hooks
+
+def _point_geom_distance(p: np.ndarray, kind: int, pos: np.ndarray, R: np.ndarray, size: np.ndarray, rbound: float) -> float:
+    """Distance from point ``p`` to a geom's surface (0 inside). Boxes and upright cylinders exactly; other
+    shapes by their bounding sphere (conservative: they do not occur in built scenes)."""
+    import mujoco
+
+    local = R.T @ (p - pos)
+    if kind == mujoco.mjtGeom.mjGEOM_BOX:
+        d = np.maximum(np.abs(local) - size[:3], 0.0)
+        return float(np.linalg.norm(d))
+    if kind == mujoco.mjtGeom.mjGEOM_CYLINDER:
+        radial = max(math.hypot(local[0], local[1]) - size[0], 0.0)
+        vertical = max(abs(local[2]) - size[1], 0.0)
+        return math.hypot(radial, vertical)
+    return max(float(np.linalg.norm(p - pos)) - rbound, 0.0)
+
+
+class SimHooks:
+    """FakeTello's ``render`` and ``world`` hooks on a MuJoCo :class:`fastobstacle.sim.World`.
+
+    ``render(pose)`` runs in FakeTello's video thread (the OpenGL context lives there; worlds replaced by
+    :meth:`set_scene` are closed there too) and keeps the true depth of the newest frame for the oracle.
+    ``collides(position)`` runs in its physics thread on a snapshot of the static obstacle geometry taken at
+    :meth:`set_scene` (moving obstacles are not part of the closed-loop scenarios), so the two never share
+    MuJoCo state."""
+
+    def __init__(self, camera: Any, *, body_radius: float = 0.15) -> None:
+        if not (isinstance(body_radius, (int, float)) and math.isfinite(body_radius) and body_radius > 0):
+            raise InvalidInputError(f"body_radius: must be a finite number > 0, got {body_radius!r}")
+        self.camera = camera
+        self.body_radius = float(body_radius)
+        self._lock = threading.Lock()
+        self._world = None
+        self._retired: list = []
+        self._geoms: list[tuple] = []
+        self.last_depth: np.ndarray | None = None
+        self.frames = 0
+
+    def set_scene(self, scene: Any) -> None:
+        from . import sim
+
+        world = sim.World(scene, self.camera)
+        m, d = world.model, world.data
+        geoms = [(int(m.geom_type[g]), d.geom_xpos[g].copy(), d.geom_xmat[g].reshape(3, 3).copy(), m.geom_size[g].copy(),
+                  float(m.geom_rbound[g]), world.geom_records[g].category)
+                 for g in range(m.ngeom) if world.is_obstacle_geom(g)]
+        with self._lock:
+            if self._world is not None:
+                self._retired.append(self._world)
+            self._world = world
+            self._geoms = geoms
+            self.last_depth = None
+
+    def render(self, pose: Any) -> np.ndarray:
+        with self._lock:
+            retired, self._retired = self._retired, []
+            world = self._world
+        for w in retired:
+            w.close()
+        h, w_ = self.camera.height, self.camera.width
+        if world is None:
+            return np.zeros((h, w_, 3), np.uint8)
+        # FakeTello: yaw clockwise positive, nose-down pitch and right-wing-down roll negative (degrees); the
+        # sim's body frame: yaw counter-clockwise, positive pitch nose down, positive roll right wing down.
+        world.set_ego((pose.x, pose.y, pose.z), yaw=-math.radians(pose.yaw), pitch=-math.radians(pose.pitch),
+                      roll=-math.radians(pose.roll))
+        frame = world.render(depth=True)
+        self.last_depth = frame.depth
+        self.frames += 1
+        return frame.rgb
+
+    def clearance(self, position: tuple[float, float, float]) -> float:
+        """Distance from the drone's body (a sphere) to the nearest obstacle geom; negative when inside."""
+        p = np.asarray(position, float)
+        with self._lock:
+            geoms = self._geoms
+        if not geoms:
+            return math.inf
+        return min(_point_geom_distance(p, k, pos, R, size, rb) for k, pos, R, size, rb, _ in geoms) - self.body_radius
+
+    def nearest_category(self, position: tuple[float, float, float]) -> str | None:
+        p = np.asarray(position, float)
+        with self._lock:
+            geoms = self._geoms
+        if not geoms:
+            return None
+        return min(geoms, key=lambda g: _point_geom_distance(p, g[0], g[1], g[2], g[3], g[4]))[5]
+
+    def collides(self, position: tuple[float, float, float]) -> bool:
+        return self.clearance(position) <= 0.0
+
+    def oracle_depth(self) -> np.ndarray | None:
+        d = self.last_depth
+        if d is None:
+            return None
+        return np.where(np.isfinite(d), d, 60.0).astype(np.float32)
+
+    def close(self) -> None:
+        with self._lock:
+            worlds = self._retired + ([self._world] if self._world is not None else [])
+            self._retired, self._world = [], None
+        for w in worlds:
+            try:
+                w.close()
+            except Exception:   # the GL context may belong to an ended thread; nothing else to free
+                log.debug("closing a sim world failed", exc_info=True)
+
+
+# ------------------------------------------------------------------------------------------------ scenarios
+
+@dataclass(frozen=True)
+class Scenario:
+    """One closed-loop scenario: a simulated flight of SPEC §8's kinds whose obstacle stands in the path."""
+
+    name: str
+    category: str
+    seed: int
+    scene: Any
+    start: tuple[float, float, float]
+
+
+def _has_glass(scene: Any) -> bool:
+    return any(p.category == "window" for ob in scene.obstacles for p in ob.parts)
+
+
+def scenarios(n: int, *, seed: int = 0, kinds: tuple[str, ...] = ("static", "walls_windows"),
+              glass: bool = False) -> list[Scenario]:
+    """``n`` seeded scenarios, alternating ``kinds``: flights of :func:`fastobstacle.sim.make_flight` built
+    with an obstacle on the path (``intended_collision``). Window panes are left out unless ``glass``: they are
+    not in the rendered depth, so no depth-based perception sees them (SPEC §8's window misses)."""
+    from . import sim
+
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise InvalidInputError(f"n: expected an integer ≥ 1, got {n!r}")
+    for k in kinds:
+        if k not in ("static", "walls_windows"):
+            raise InvalidInputError(f"kinds: {k!r} is not one of ('static', 'walls_windows')")
+    out: list[Scenario] = []
+    s = int(seed)
+    tries = 0
+    while len(out) < n:
+        kind = kinds[len(out) % len(kinds)]
+        tries += 1
+        if tries > 50 * n:
+            raise RuntimeError(f"scenarios: found only {len(out)} of {n}")
+        f = sim.make_flight(kind, s)
+        s += 1
+        if not f.intended_collision or (not glass and _has_glass(f.scene)):
+            continue
+        start = tuple(float(v) for v in f.trajectory.positions[0])
+        out.append(Scenario(f"{kind}-{s - 1}", kind, s - 1, f.scene, start))   # type: ignore[arg-type]
+    return out
+
+
+# ------------------------------------------------------------------------------------------------ recording
+
+class FlightRecorder:
+    """Writes one flight: ``<name>.jsonl`` (one JSON object a line: ``frame``, ``state``, ``error``,
+    ``command``, ``pose`` and ``summary`` records, each with ``t`` in seconds since the flight started) and
+    ``<name>.mp4`` (annotated video, mp4v, at ``fps``). Thread-safe; :meth:`close` flushes both."""
+
+    def __init__(self, out: str | Path, name: str, *, fps: float = 30.0, config: ObstacleConfig | None = None,
+                 video: bool = True) -> None:
+        self.out = Path(out)
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.name = name
+        self.fps = float(fps)
+        self.config = config
+        self._lock = threading.Lock()
+        self._jsonl = open(self.out / f"{name}.jsonl", "w", encoding="utf-8")
+        self._video_enabled = video
+        self._writer: cv2.VideoWriter | None = None
+        self.video_path = self.out / f"{name}.mp4"
+        self.jsonl_path = self.out / f"{name}.jsonl"
+        self.state = "-"
+        self.frames_written = 0
+        self.t0 = time.monotonic()
+
+    def record(self, rec: dict) -> None:
+        if rec.get("type") == "state":
+            self.state = rec["state"]
+        line = json.dumps(rec, default=_json_default)
+        with self._lock:
+            if not self._jsonl.closed:
+                self._jsonl.write(line + "\n")
+
+    def command(self, t: float, rc: tuple | None, state: str) -> None:
+        self.record({"type": "command", "t": round(t, 4), "rc": None if rc is None else list(rc), "land": rc is None,
+                     "state": state})
+
+    def pose(self, t: float, **values: Any) -> None:
+        self.record({"type": "pose", "t": round(t, 4), **values})
+
+    def frame(self, frame: np.ndarray, rec: FrameRecord, detail: Any = None) -> None:
+        if not self._video_enabled:
+            return
+        bgr = np.ascontiguousarray(frame[..., ::-1])
+        h, w = bgr.shape[:2]
+        if self.config is not None:
+            r0, r1, c0, c1 = self.config.roi.resolve(self.config.grid_shape)
+            gr, gc = self.config.grid_shape
+            colour = (0, 0, 255) if rec.raw_obstacle else (0, 200, 0)
+            cv2.rectangle(bgr, (int(c0 * w / gc), int(r0 * h / gr)), (int(c1 * w / gc) - 1, int(r1 * h / gr) - 1), colour, 2)
+        text = f"{'OBSTACLE' if rec.confirmed else 'clear'}  roi {rec.roi_fraction:.2f}  {rec.latency_ms:.0f} ms  {self.state}"
+        cv2.putText(bgr, text, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 3, cv2.LINE_AA)
+        cv2.putText(bgr, text, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 255), 1, cv2.LINE_AA)
+        with self._lock:
+            if self._writer is None:
+                self._writer = cv2.VideoWriter(str(self.video_path), cv2.VideoWriter_fourcc(*"mp4v"), self.fps, (w, h))
+                if not self._writer.isOpened():
+                    log.warning("cannot write %s; the flight is recorded without video", self.video_path)
+                    self._video_enabled = False
+                    return
+            self._writer.write(bgr)
+            self.frames_written += 1
+
+    def close(self) -> None:
+        with self._lock:
+            if self._writer is not None:
+                self._writer.release()
+                self._writer = None
+            if not self._jsonl.closed:
+                self._jsonl.close()
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, (np.floating,)):
+        return float(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, tuple):
+        return list(o)
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+# ------------------------------------------------------------------------------------------------ sim loop
+
+@dataclass(frozen=True)
+class FlyConfig:
+    """How ``fly --sim`` flies."""
+
+    #: rc forward speed of the scripted pilot (of 100; FakeTello: 100 = 3 m/s).
+    speed: int = 20
+    perception: str = "model"
+    preset: str = "center"
+    #: Metres: the metric presets flag clusters nearer than this.
+    stop_distance: float = 1.5
+    safety: SafetyConfig = field(default_factory=SafetyConfig)
+    debounce: DebounceConfig = field(default_factory=DebounceConfig)
+    video_size: tuple[int, int] = (320, 240)
+    fps: float = 30.0
+    #: A run ends this long after the start at the latest …
+    max_time_s: float = 20.0
+    #: … or once the drone has hovered (speed < ``still_mps``) this long after the policy stopped it.
+    settle_s: float = 1.5
+    still_mps: float = 0.05
+    body_radius: float = 0.15
+    #: onnxruntime threads of the depth model.
+    threads: int = 1
+    record_video: bool = True
+
+    def __post_init__(self) -> None:
+        if isinstance(self.speed, bool) or not isinstance(self.speed, int) or not 1 <= self.speed <= 100:
+            raise InvalidInputError(f"speed: expected an rc value in 1..100, got {self.speed!r}")
+        if self.perception not in PERCEPTIONS:
+            raise InvalidInputError(f"perception: expected one of {PERCEPTIONS}, got {self.perception!r}")
+        if self.preset not in PRESETS:
+            raise InvalidInputError(f"preset: expected one of {PRESETS}, got {self.preset!r}")
+        for name in ("stop_distance", "fps", "max_time_s", "settle_s", "still_mps", "body_radius"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise InvalidInputError(f"{name}: must be a finite number > 0, got {v!r}")
+
+
+@dataclass
+class RunResult:
+    """One closed-loop run."""
+
+    scenario: str
+    category: str
+    seed: int
+    safety: bool
+    perception: str
+    preset: str
+    outcome: str              # "collision", "stopped" or "timeout"
+    collided: bool
+    #: Distance from the body to the nearest obstacle where the run ended (m); at the collision it is ≤ 0.
+    clearance_m: float
+    #: Forward distance flown (m).
+    distance_m: float
+    duration_s: float
+    #: Seconds from the start to the first confirmed obstacle, and the clearance then.
+    confirmed_at_s: float | None
+    clearance_at_confirm_m: float | None
+    #: Metres travelled from the confirmation to standstill.
+    braking_m: float | None
+    #: Capture → decision latency over the run's frames (ms).
+    latency_mean_ms: float
+    latency_p95_ms: float
+    perception_ms_mean: float
+    frames_captured: int
+    frames_processed: int
+    frames_dropped: int
+    collision_with: str | None = None
+    files: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+class SimSession:
+    """FakeTello + TelloLink (the real djitellopy) + :class:`SimHooks`, shared by a series of runs (the video
+    stream and the decoder stay up; each run swaps the scene and puts the drone at its start)."""
+
+    def __init__(self, config: FlyConfig = FlyConfig(), *, fake_config: Any = None) -> None:
+        from . import sim
+        from .tello import TelloLink, TelloLinkConfig
+        from .tello_sim import FakeTello, FakeTelloConfig
+
+        self.config = config
+        w, h = config.video_size
+        self.camera = sim.CameraConfig(w, h)
+        self.hooks = SimHooks(self.camera, body_radius=config.body_radius)
+        if fake_config is None:
+            fake_config = FakeTelloConfig(command_port=0, state_port=_free_port(), video_port=_free_port(),
+                                          video_size=(w, h), fps=config.fps)
+        self.fake = FakeTello(fake_config, render=self.hooks.render, world=self.hooks)
+        self.fake.start()
+        try:
+            fc = self.fake.config
+            self.link = TelloLink(TelloLinkConfig(host="127.0.0.1", command_port=self.fake.command_port,
+                                                  state_port=fc.state_port, video_port=fc.video_port))
+            self.link.connect()
+            self.link.streamon()
+        except BaseException:
+            self.fake.stop()
+            self.hooks.close()
+            raise
+        self._detector = None
+
+    def perceive_fn(self, config: FlyConfig, obstacle_cfg: ObstacleConfig):
+        if config.perception == "oracle":
+            det = ObstacleDetector(obstacle_cfg)
+            hooks = self.hooks
+
+            def oracle(frame: np.ndarray):
+                # The simulator's true depth of the newest rendered frame (a few ms newer than ``frame``).
+                d = hooks.oracle_depth()
+                if d is None:
+                    raise RuntimeError("oracle: no rendered depth yet")
+                if d.shape != (240, 320):
+                    d = cv2.resize(d, (320, 240), interpolation=cv2.INTER_NEAREST)
+                r = det.detect(d)
+                return r.obstacle, r.roi_fraction, r
+            return oracle
+        from .depth_model import DepthModel
+        from .monocular import MonocularObstacleDetector
+
+        if self._detector is None or self._detector.obstacles.config != obstacle_cfg:
+            self._detector = MonocularObstacleDetector(DepthModel.default(threads=config.threads), obstacle_cfg)
+        return monocular_perception(self._detector)
+
+    def run(self, scenario: Scenario, *, safety: bool = True, config: FlyConfig | None = None,
+            out: Path | None = None) -> RunResult:
+        cfg = config or self.config
+        ocfg = obstacle_config(cfg.preset, stop_distance=cfg.stop_distance)
+        self.hooks.set_scene(scenario.scene)
+        self.fake.reset(position=scenario.start, yaw=0.0)
+        n0 = len(self.fake.collisions)
+        # Let a few frames of the new scene through the encoder and decoder before the loop starts.
+        f0 = self.hooks.frames
+        deadline = time.monotonic() + 3.0
+        while self.hooks.frames < f0 + 6 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        time.sleep(0.15)
+        name = f"{scenario.name}-{'on' if safety else 'off'}-{cfg.perception}-{cfg.preset}"
+        rec = FlightRecorder(out, name, fps=cfg.fps, config=ocfg, video=cfg.record_video) if out is not None else None
+        safety_cfg = replace(cfg.safety, enabled=safety)
+        controller = TelloController(self.link)
+        pilot_rc = (0, cfg.speed, 0, 0)
+        pipe = Pipeline(TelloSource(self.link), self.perceive_fn(cfg, ocfg), controller, lambda t: pilot_rc,
+                        safety=safety_cfg, debounce=cfg.debounce,
+                        on_record=rec.record if rec else None, on_frame=rec.frame if rec else None,
+                        on_command=rec.command if rec else None)
+        x0 = scenario.start[0]
+        confirmed_at = clear_at_confirm = x_at_confirm = None
+        outcome = "timeout"
+        still_since = None
+        t0 = time.monotonic()
+        pipe.start()
+        try:
+            while True:
+                time.sleep(0.02)
+                t = time.monotonic() - t0
+                k = self.fake.kinematics()
+                pos = k.pose.position
+                speed = math.hypot(k.velocity[0], k.velocity[1])
+                if rec is not None:
+                    rec.pose(t, x=round(pos[0], 4), y=round(pos[1], 4), z=round(pos[2], 4), vx=round(k.velocity[0], 4),
+                             mode=k.mode, clearance=round(self.hooks.clearance(pos), 4))
+                if confirmed_at is None and pipe.debouncer.confirmed:
+                    confirmed_at, x_at_confirm = t, pos[0]
+                    clear_at_confirm = self.hooks.clearance(pos)
+                if len(self.fake.collisions) > n0:
+                    outcome = "collision"
+                    break
+                if safety and pipe.state in ("obstacle", "video_lost", "link_lost", "landed") and speed < cfg.still_mps:
+                    still_since = t if still_since is None else still_since
+                    if t - still_since >= cfg.settle_s:
+                        outcome = "stopped"
+                        break
+                else:
+                    still_since = None
+                if t >= cfg.max_time_s:
+                    break
+        finally:
+            stats = pipe.stop()
+            self.link.hover()
+            controller.join()
+        k = self.fake.kinematics()
+        if outcome == "collision":
+            hit = self.fake.collisions[-1].position
+            end_pos = hit
+        else:
+            end_pos = k.pose.position
+        clearance = self.hooks.clearance(end_pos)
+        lat = np.array([r.latency_ms for r in stats.records]) if stats.records else np.array([np.nan])
+        per = np.array([r.perception_ms for r in stats.records]) if stats.records else np.array([np.nan])
+        res = RunResult(
+            scenario=scenario.name, category=scenario.category, seed=scenario.seed, safety=safety,
+            perception=cfg.perception, preset=cfg.preset, outcome=outcome, collided=outcome == "collision",
+            clearance_m=round(float(clearance), 4), distance_m=round(float(end_pos[0] - x0), 4),
+            duration_s=round(time.monotonic() - t0, 3), confirmed_at_s=None if confirmed_at is None else round(confirmed_at, 3),
+            clearance_at_confirm_m=None if clear_at_confirm is None else round(float(clear_at_confirm), 4),
+            braking_m=None if x_at_confirm is None or outcome == "collision" else round(float(end_pos[0] - x_at_confirm), 4),
+            latency_mean_ms=round(float(np.nanmean(lat)), 2), latency_p95_ms=round(float(np.nanpercentile(lat, 95)), 2),
+            perception_ms_mean=round(float(np.nanmean(per)), 2), frames_captured=stats.frames_captured,
+            frames_processed=stats.frames_processed, frames_dropped=stats.frames_dropped,
+            collision_with=self.hooks.nearest_category(end_pos) if outcome == "collision" else None)
+        if rec is not None:
+            rec.record({"type": "summary", **res.to_dict()})
+            rec.close()
+            res.files = [str(rec.jsonl_path)] + ([str(rec.video_path)] if rec.frames_written else [])
+        log.info("run %s: %s, clearance %.2f m", name, outcome, clearance)
+        return res
+
+    def close(self) -> None:
+        try:
+            self.link.close()
+        finally:
+            self.fake.stop()
+            self.hooks.close()
+
+    def __enter__(self) -> SimSession:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def summarize(results: list[RunResult]) -> dict:
+    """Counts and distances of a series of runs, per (safety, perception, preset)."""
+    groups: dict[str, list[RunResult]] = {}
+    for r in results:
+        groups.setdefault(f"{'on' if r.safety else 'off'}/{r.perception}/{r.preset}", []).append(r)
+    out = {}
+    for key, rs in groups.items():
+        stopped = [r for r in rs if r.outcome == "stopped"]
+        conf = [r.confirmed_at_s for r in rs if r.confirmed_at_s is not None]
+        out[key] = {
+            "runs": len(rs), "stopped": len(stopped), "collisions": sum(r.collided for r in rs),
+            "timeouts": sum(r.outcome == "timeout" for r in rs),
+            "stop_clearance_m": _describe([r.clearance_m for r in stopped]),
+            "clearance_at_confirm_m": _describe([r.clearance_at_confirm_m for r in rs if r.clearance_at_confirm_m is not None]),
+            "braking_m": _describe([r.braking_m for r in stopped if r.braking_m is not None]),
+            "confirmed_runs": len(conf),
+            "latency_mean_ms": _describe([r.latency_mean_ms for r in rs]),
+            "latency_p95_ms": _describe([r.latency_p95_ms for r in rs]),
+            "perception_ms": _describe([r.perception_ms_mean for r in rs]),
+        }
+    return out
+
+
+def _describe(values: list[float]) -> dict | None:
+    v = np.asarray([x for x in values if x is not None and math.isfinite(x)], float)
+    if v.size == 0:
+        return None
+    return {"min": round(float(v.min()), 3), "median": round(float(np.median(v)), 3), "max": round(float(v.max()), 3),
+            "mean": round(float(v.mean()), 3)}
+
+
+# ------------------------------------------------------------------------------------------------ real drone
+
+#: SPEC §4's keys: arrows = left/right and forward/back ±50, w/s up/down, a/d yaw, 1 take off, 2 land, Esc quit.
+KEY_SPEED = 50
+#: OpenCV's waitKeyEx codes of the arrow keys (GTK / X11, Windows).
+_ARROWS = {65361: "left", 65362: "up", 65363: "right", 65364: "down",
+           2424832: "left", 2490368: "up", 2555904: "right", 2621440: "down"}
+
+
+def gui_available() -> tuple[bool, str]:
+    """Whether an OpenCV window can be opened here, and why not. opencv-python-headless (this project's
+    dependency) has no GUI backend at all; a GUI build still needs a display."""
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        return False, "no display (DISPLAY is not set)"
+    info = cv2.getBuildInformation()
+    gui_line = next((ln for ln in info.splitlines() if ln.strip().startswith("GUI:")), "")
+    if "NONE" in gui_line.upper():
+        return False, "this OpenCV has no GUI backend (opencv-python-headless)"
+    try:
+        cv2.namedWindow("fastobstacle-probe", cv2.WINDOW_NORMAL)
+        cv2.destroyWindow("fastobstacle-probe")
+    except cv2.error as exc:
+        return False, f"OpenCV cannot open a window: {str(exc).strip().splitlines()[-1]}"
+    return True, "OpenCV window"
+
+
+def rc_from_key(key: int) -> tuple[int, int, int, int] | str | None:
+    """A waitKeyEx code → an rc command (held while the key repeats), or "takeoff" / "land" / "quit"."""
+    s = KEY_SPEED
+    arrow = _ARROWS.get(key)
+    if arrow == "left":
+        return (-s, 0, 0, 0)
+    if arrow == "right":
+        return (s, 0, 0, 0)
+    if arrow == "up":
+        return (0, s, 0, 0)
+    if arrow == "down":
+        return (0, -s, 0, 0)
+    ch = chr(key & 0xFF) if 0 <= key & 0xFF < 128 and key < 256 else ""
+    return {"w": (0, 0, s, 0), "s": (0, 0, -s, 0), "a": (0, 0, 0, -s), "d": (0, 0, 0, s),
+            "1": "takeoff", "2": "land", "\x1b": "quit"}.get(ch)
+
+
+class KeyPilot:
+    """The pilot of ``fly --tello`` with a window: the last key's rc, held for ``hold_s`` (key repeat keeps it)."""
+
+    def __init__(self, hold_s: float = 0.15) -> None:
+        self.hold_s = hold_s
+        self._rc = (0, 0, 0, 0)
+        self._until = 0.0
+
+    def press(self, rc: tuple[int, int, int, int]) -> None:
+        self._rc, self._until = rc, time.monotonic() + self.hold_s
+
+    def __call__(self, t: float) -> tuple[int, int, int, int]:
+        return self._rc if time.monotonic() < self._until else (0, 0, 0, 0)
+
+
+def fly_tello(*, out: Path, preset: str = "center", stop_distance: float = 1.5, safety: SafetyConfig = SafetyConfig(),
+              headless: bool | None = None, forward: int = 0, duration_s: float = 10.0, threads: int = 2,
+              host: str | None = None) -> dict:
+    """The loop on a real Tello (``fastobstacle fly --tello``): the same pipeline, link, perception and
+    recorder as in the simulator. With a window, SPEC §4's keys fly it; headless (no display, or
+    opencv-python-headless), it takes off, holds ``forward`` rc for ``duration_s`` under the safety policy, and
+    lands. Ctrl-C lands."""
+    from .depth_model import DepthModel
+    from .monocular import MonocularObstacleDetector
+    from .tello import TELLO_ADDRESS, TelloLink, TelloLinkConfig
+
+    if headless is None:
+        ok, why = gui_available()
+        headless = not ok
+        if not ok:
+            log.warning("no OpenCV window (%s): flying headless", why)
+    ocfg = obstacle_config(preset, stop_distance=stop_distance)
+    det = MonocularObstacleDetector(DepthModel.default(threads=threads), ocfg)
+    rec = FlightRecorder(out, time.strftime("tello-%Y%m%d-%H%M%S"), fps=30.0, config=ocfg)
+    latest: dict = {}
+
+    def on_frame(frame, r, detail):
+        rec.frame(frame, r, detail)
+        latest["frame"], latest["rec"] = frame, r
+
+    link = TelloLink(TelloLinkConfig(host=host or TELLO_ADDRESS))
+    link.connect()
+    try:
+        link.streamon()
+        pilot: Any = KeyPilot() if not headless else (lambda t: (0, int(forward), 0, 0))
+        controller = TelloController(link)
+        pipe = Pipeline(TelloSource(link), monocular_perception(det), controller, pilot, safety=safety,
+                        on_record=rec.record, on_frame=on_frame, on_command=rec.command)
+        if headless:
+            link.takeoff()
+        pipe.start()
+        try:
+            t0 = time.monotonic()
+            while True:
+                if headless:
+                    if time.monotonic() - t0 >= duration_s or pipe.state == "landed":
+                        break
+                    time.sleep(0.05)
+                    continue
+                if "frame" in latest:
+                    r = latest["rec"]
+                    img = np.ascontiguousarray(latest["frame"][..., ::-1]).copy()
+                    cv2.putText(img, f"{'OBSTACLE' if r.confirmed else 'clear'} {pipe.state}", (10, 30),
+                                cv2.FONT_HERSHEY_SIMPLEX, 0.8, (0, 0, 255) if r.confirmed else (0, 200, 0), 2)
+                    cv2.imshow("fastobstacle", img)
+                key = cv2.waitKeyEx(20)
+                if key < 0:
+                    continue
+                act = rc_from_key(key)
+                if act == "quit":
+                    break
+                if act == "takeoff":
+                    threading.Thread(target=link.takeoff, daemon=True).start()
+                elif act == "land":
+                    controller.land()
+                elif isinstance(act, tuple):
+                    pilot.press(act)
+        except KeyboardInterrupt:
+            log.warning("interrupted: landing")
+        finally:
+            stats = pipe.stop()
+            controller.join()
+    finally:
+        link.close()   # lands if still flying
+        rec.close()
+        if not headless:
+            cv2.destroyAllWindows()
+    return {"frames_captured": stats.frames_captured, "frames_processed": stats.frames_processed,
+            "frames_dropped": stats.frames_dropped, "latency_mean_ms": stats.latency_mean_ms,
+            "transitions": stats.transitions, "jsonl": str(rec.jsonl_path), "video": str(rec.video_path)}
+
+
+# ------------------------------------------------------------------------------------------------ soak
+
+def _rss_bytes() -> int:
+    """Resident set size of this process (Linux /proc; 0 elsewhere)."""
+    try:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError):
+        return 0
+
+
+def soak(frames: int = 10_000, *, out: Path | None = None, fps: float = 30.0, sample_every: int = 500,
+         perception: str = "model", threads: int = 1, progress: Any = None) -> dict:
+    """The whole loop — FakeTello (HorizonRenderer video, H.264), the real djitellopy through TelloLink, the
+    pipeline with the depth model and Algorithm 1, the recorder — hovering until ``frames`` frames were
+    captured. Samples RSS and tracemalloc's traced Python memory every ``sample_every`` frames; the verdict
+    compares the second half's growth with the first sample after warm-up."""
+    import tracemalloc
+
+    from .tello import TelloLink, TelloLinkConfig
+    from .tello_sim import FakeTello, FakeTelloConfig
+
+    if isinstance(frames, bool) or not isinstance(frames, int) or frames < 100:
+        raise InvalidInputError(f"frames: expected an integer ≥ 100, got {frames!r}")
+    fake = FakeTello(FakeTelloConfig(command_port=0, state_port=_free_port(), video_port=_free_port(),
+                                     video_size=(320, 240), fps=fps)).start()
+    tracemalloc.start()
+    samples: list[dict] = []
+    try:
+        fc = fake.config
+        with TelloLink(TelloLinkConfig(host="127.0.0.1", command_port=fake.command_port, state_port=fc.state_port,
+                                       video_port=fc.video_port)) as link:
+            link.streamon()
+            fake.reset(position=(2.0, 0.0, 0.9), yaw=0.0)
+            ocfg = obstacle_config("center")
+            if perception == "model":
+                from .depth_model import DepthModel
+                from .monocular import MonocularObstacleDetector
+
+                perceive = monocular_perception(MonocularObstacleDetector(DepthModel.default(threads=threads), ocfg))
+            else:   # "algorithm1": Algorithm 1 on a fixed depth map, to soak the loop without the model's cost
+                det = ObstacleDetector(ocfg)
+                depth = np.full((240, 320), 3.0, np.float32)
+
+                def perceive(frame):
+                    r = det.detect(depth)
+                    return r.obstacle, r.roi_fraction, r
+            rec = FlightRecorder(out, "soak", fps=fps, config=ocfg) if out is not None else None
+            pipe = Pipeline(TelloSource(link), perceive, TelloController(link), lambda t: (0, 0, 0, 0),
+                            on_record=rec.record if rec else None, on_frame=rec.frame if rec else None,
+                            on_command=rec.command if rec else None)
+            t0 = time.monotonic()
+            pipe.start()
+            next_sample = 0
+            try:
+                while pipe.stats.frames_captured < frames:
+                    time.sleep(0.2)
+                    n = pipe.stats.frames_captured
+                    if n >= next_sample:
+                        cur, _peak = tracemalloc.get_traced_memory()
+                        samples.append({"frames": n, "t_s": round(time.monotonic() - t0, 1), "rss_mb": round(_rss_bytes() / 2**20, 2),
+                                        "traced_mb": round(cur / 2**20, 3), "processed": pipe.stats.frames_processed})
+                        next_sample += sample_every
+                        if progress:
+                            progress(samples[-1])
+                    if time.monotonic() - t0 > frames / fps * 3 + 60:
+                        log.warning("soak: the stream is too slow; stopping at %d frames", n)
+                        break
+            finally:
+                stats = pipe.stop()
+                if rec:
+                    rec.close()
+            cur, _ = tracemalloc.get_traced_memory()
+            samples.append({"frames": stats.frames_captured, "t_s": round(time.monotonic() - t0, 1),
+                            "rss_mb": round(_rss_bytes() / 2**20, 2), "traced_mb": round(cur / 2**20, 3),
+                            "processed": stats.frames_processed})
+    finally:
+        tracemalloc.stop()
+        fake.stop()
+    # Warm-up (model session, decoder, encoder buffers) is over after the first fifth.
+    base = samples[min(len(samples) - 1, max(1, len(samples) // 5))]
+    mid = samples[len(samples) // 2]
+    last = samples[-1]
+    return {"frames_captured": stats.frames_captured, "frames_processed": stats.frames_processed,
+            "frames_dropped": stats.frames_dropped, "perception_errors": stats.perception_errors,
+            "latency_mean_ms": round(stats.latency_mean_ms, 2), "latency_max_ms": round(stats.latency_max_ms, 2),
+            "rss_mb": {"after_warmup": base["rss_mb"], "middle": mid["rss_mb"], "end": last["rss_mb"],
+                       "growth_after_warmup": round(last["rss_mb"] - base["rss_mb"], 2),
+                       "growth_second_half": round(last["rss_mb"] - mid["rss_mb"], 2)},
+            "traced_mb": {"after_warmup": base["traced_mb"], "middle": mid["traced_mb"], "end": last["traced_mb"],
+                          "growth_after_warmup": round(last["traced_mb"] - base["traced_mb"], 3),
+                          "growth_second_half": round(last["traced_mb"] - mid["traced_mb"], 3)},
+            "samples": samples}
