@@ -1,0 +1,243 @@
+"""The closed loop on the real protocol: FakeTello (UDP on 127.0.0.1, H.264 video of the MuJoCo world) ↔ the real
+djitellopy through TelloLink ↔ the pipeline. It proves that the safety policy is what stops the drone (the same
+scenarios with and without it), that every flight is recorded, and that video loss, packet loss, delayed
+replies and a failing model each bring the drone to the safe state within the stated time."""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+import time
+
+import cv2
+import numpy as np
+import pytest
+from _tello import assert_no_thread_left, fake_config, require_djitellopy, wait_until
+
+require_djitellopy()
+
+from fastobstacle import fly as fl  # noqa: E402
+from fastobstacle.obstacle import ObstacleDetector  # noqa: E402
+from fastobstacle.pipeline import Pipeline, SafetyConfig, TelloController, TelloSource  # noqa: E402
+from fastobstacle.tello import TelloLink, TelloLinkConfig  # noqa: E402
+from fastobstacle.tello_sim import FakeTello, Faults  # noqa: E402
+
+
+def _ours_and_pipeline():
+    return [t for t in threading.enumerate() if t.name.startswith("fastobstacle-")]
+
+
+@pytest.fixture(autouse=True)
+def _threads_end():
+    yield
+    assert_no_thread_left()
+    assert wait_until(lambda: not _ours_and_pipeline(), 3.0), _ours_and_pipeline()
+
+
+# ------------------------------------------------------------------------------------------- the hooks
+
+def test_sim_hooks_collide_with_the_scene_geometry_and_render_at_the_pose():
+    from fastobstacle import sim
+    from fastobstacle.tello_sim import Pose
+
+    sc = fl.scenarios(1, seed=0, kinds=("walls_windows",))[0]
+    hooks = fl.SimHooks(sim.CameraConfig(64, 48), body_radius=0.15)
+    hooks.set_scene(sc.scene)
+    try:
+        wall_x = next(o for o in sc.scene.obstacles if o.name == "partition").position[0]
+        z = sc.start[2]
+        assert not hooks.collides((wall_x - 0.5, 0.0, z))
+        # 0.5 m to the wall's centre plane, minus its half thickness (2–6 cm: door leaf or wall), minus the body.
+        assert 0.5 - 0.06 - 0.15 - 1e-6 <= hooks.clearance((wall_x - 0.5, 0.0, z)) <= 0.5 - 0.15
+        assert hooks.collides((wall_x - 0.16, 0.0, z))         # the 0.15 m body reaches the face
+        assert hooks.collides((wall_x, 0.0, z))
+        assert not hooks.collides((1.0, 0.0, z))
+        near = hooks.render(Pose(wall_x - 0.4, 0.0, z, 0.0))
+        far = hooks.render(Pose(1.0, 0.0, z, 0.0))
+        assert near.shape == (48, 64, 3) and near.dtype == np.uint8
+        assert not np.array_equal(near, far)
+        assert float(np.median(hooks.oracle_depth())) > 1.0     # the last render was the far one
+        hooks.render(Pose(wall_x - 0.4, 0.0, z, 0.0))
+        assert float(np.median(hooks.oracle_depth())) < 0.5
+        turned = hooks.render(Pose(wall_x - 0.4, 0.0, z, 180.0))  # facing away from the wall
+        assert float(np.median(hooks.oracle_depth())) > 1.0 and not np.array_equal(turned, near)
+    finally:
+        hooks.close()
+
+
+def test_scenarios_are_seeded_and_put_an_obstacle_in_the_path():
+    a = fl.scenarios(4, seed=3)
+    b = fl.scenarios(4, seed=3)
+    assert [s.name for s in a] == [s.name for s in b]
+    assert {s.category for s in a} == {"static", "walls_windows"}
+    assert not any(fl._has_glass(s.scene) for s in a)
+    with pytest.raises(Exception, match="n"):
+        fl.scenarios(0)
+
+
+def test_fly_config_validates():
+    with pytest.raises(Exception, match="speed"):
+        fl.FlyConfig(speed=0)
+    with pytest.raises(Exception, match="perception"):
+        fl.FlyConfig(perception="psychic")
+    with pytest.raises(Exception, match="preset"):
+        fl.obstacle_config("fancy")
+
+
+# ------------------------------------------------------------------------------------------- closed loop
+
+def test_the_safety_policy_is_what_stops_the_drone(tmp_path):
+    """The same three scenarios flown with the policy and without it, through the real protocol. The oracle
+    perception (true depth → Algorithm 1) keeps the test about the control path; ``fastobstacle fly --sim``
+    reports the model's runs (README, "Flying")."""
+    scs = fl.scenarios(3, seed=0, kinds=("walls_windows",))
+    cfg = fl.FlyConfig(perception="oracle", preset="center", max_time_s=12.0, settle_s=1.0)
+    results = []
+    with fl.SimSession(cfg) as session:
+        for sc in scs:
+            for on in (True, False):
+                results.append(session.run(sc, safety=on, out=tmp_path))
+    on = [r for r in results if r.safety]
+    off = [r for r in results if not r.safety]
+    assert [r.scenario for r in on] == [r.scenario for r in off]
+    for r in on:
+        assert r.outcome == "stopped" and not r.collided, r
+        assert r.clearance_m > 0 and r.confirmed_at_s is not None and r.braking_m is not None
+    for r in off:
+        assert r.collided, r                        # the same pilot, the same world: it flies into the wall
+        assert r.confirmed_at_s is not None          # the obstacle was seen; nothing acted on it
+    # Recordings: JSON lines with every kind of record, and an mp4 that decodes.
+    r = on[0]
+    lines = [json.loads(x) for x in open(r.files[0], encoding="utf-8")]
+    kinds = {x["type"] for x in lines}
+    assert {"frame", "state", "command", "pose", "summary"} <= kinds
+    assert any(x["type"] == "state" and x["state"] == "obstacle" for x in lines)
+    assert lines[-1]["type"] == "summary" and lines[-1]["outcome"] == "stopped"
+    cap = cv2.VideoCapture(r.files[1])
+    ok, img = cap.read()
+    n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+    cap.release()
+    assert ok and img.shape == (240, 320, 3) and n > 10
+    s = fl.summarize(results)
+    assert s["on/oracle/center"]["stopped"] == 3 and s["off/oracle/center"]["collisions"] == 3
+
+
+# ------------------------------------------------------------------------------------------- reliability
+
+class Flight:
+    """FakeTello flying at 0.9 m, TelloLink on the real djitellopy, and a pipeline whose pilot flies forward."""
+
+    def __init__(self, perceive=None, safety: SafetyConfig = SafetyConfig(), fps: float = 30.0):
+        self.fake = FakeTello(fake_config(fps=fps)).start()
+        c = self.fake.config
+        self.link = TelloLink(TelloLinkConfig(host="127.0.0.1", command_port=self.fake.command_port,
+                                              state_port=c.state_port, video_port=c.video_port))
+        self.link.connect()
+        self.link.streamon()
+        self.fake.reset(position=(1.0, 0.0, 0.9), yaw=0.0)
+        det = ObstacleDetector(fl.obstacle_config("center"))
+        far = np.full((240, 320), 5.0, np.float32)
+
+        def clear(frame):
+            r = det.detect(far)
+            return r.obstacle, r.roi_fraction
+
+        self.records: list[dict] = []
+        self.controller = TelloController(self.link)
+        self.pipe = Pipeline(TelloSource(self.link), perceive or clear, self.controller, lambda t: (0, 15, 0, 0),
+                             safety=safety, on_record=self.records.append)
+
+    def __enter__(self):
+        self.pipe.start()
+        assert wait_until(lambda: self.pipe.state == "ok" and self.pipe.stats.frames_processed > 5, 5.0)
+        return self
+
+    def __exit__(self, *exc):
+        self.pipe.stop()
+        self.controller.join()
+        self.link.close()
+        self.fake.stop()
+
+    def first_received(self, after: float, line: str) -> float | None:
+        return next((t for t, x in list(self.fake.received) if t >= after and x == line), None)
+
+
+SLACK_S = 0.5   # scheduling slack on a shared 2-core machine; the bounds themselves are stated in the README
+
+
+def test_video_loss_hovers_within_the_video_timeout():
+    safety = SafetyConfig(video_timeout_s=0.6)
+    with Flight(safety=safety) as f:
+        t_fault = time.monotonic()
+        f.fake.set_faults(video_frozen=True)
+        assert wait_until(lambda: f.pipe.state == "video_lost", 3.0)
+        t_hover = f.first_received(t_fault, "rc 0 0 0 0")
+        assert t_hover is not None
+        # Bound: the timeout, plus the last frame's age (1/fps), plus one control period.
+        assert t_hover - t_fault <= 0.6 + 1 / 30 + 1 / 20 + SLACK_S
+        assert wait_until(lambda: math.hypot(*f.fake.kinematics().velocity[:2]) < 0.05, 3.0)
+        f.fake.set_faults(video_frozen=False)
+        assert wait_until(lambda: f.pipe.state == "ok", 5.0)   # video back: the pilot flies again
+    assert any(r.get("state") == "video_lost" for r in f.records)
+
+
+def test_a_model_exception_hovers_within_the_video_timeout():
+    broken = threading.Event()
+    det = ObstacleDetector(fl.obstacle_config("center"))
+    far = np.full((240, 320), 5.0, np.float32)
+
+    def perceive(frame):
+        if broken.is_set():
+            raise RuntimeError("onnxruntime: simulated failure")
+        r = det.detect(far)
+        return r.obstacle, r.roi_fraction
+
+    with Flight(perceive=perceive, safety=SafetyConfig(video_timeout_s=0.6)) as f:
+        t_fault = time.monotonic()
+        broken.set()
+        assert wait_until(lambda: f.pipe.state == "video_lost", 3.0)
+        t_hover = f.first_received(t_fault, "rc 0 0 0 0")
+        assert t_hover is not None and t_hover - t_fault <= 0.6 + 1 / 30 + 1 / 20 + SLACK_S
+    assert f.pipe.stats.perception_errors > 0
+    assert any(r["type"] == "error" and "simulated failure" in r["error"] for r in f.records)
+
+
+def test_partial_packet_loss_keeps_flying_and_total_loss_lands_within_the_link_timeout():
+    safety = SafetyConfig(link_timeout_s=1.0, on_link_loss="land")
+    with Flight(safety=safety) as f:
+        f.fake.set_faults(state_loss=0.3, reply_loss=0.3)
+        time.sleep(1.5)
+        assert f.pipe.state == "ok"                  # 30 % loss: gaps stay far below the 1 s timeout
+        t_fault = time.monotonic()
+        f.fake.set_faults(state_loss=1.0)
+        assert wait_until(lambda: f.first_received(t_fault, "land") is not None, 4.0)
+        t_land = f.first_received(t_fault, "land")
+        # Bound: the timeout, plus the last packet's age (1/state_hz), plus one control period.
+        assert t_land - t_fault <= 1.0 + 0.1 + 1 / 20 + SLACK_S
+        assert wait_until(lambda: f.pipe.state == "landed", 1.0)
+        assert wait_until(lambda: f.fake.kinematics().mode == "landed", 4.0)
+
+
+def test_delayed_replies_do_not_delay_the_safe_state():
+    # Every reply held back 2.5 s (beyond the link's 1 s command time-out): keep-alives time out, and the
+    # rc that makes the drone hover, which has no reply, still goes out at once.
+    with Flight(safety=SafetyConfig(video_timeout_s=0.6)) as f:
+        f.fake.set_faults(reply_delay_s=2.5)
+        t0 = time.monotonic()
+        threading.Thread(target=lambda: _swallow(f.link.query, "battery?"), daemon=True).start()
+        time.sleep(0.2)                               # a command is now waiting for its late reply
+        t_fault = time.monotonic()
+        f.fake.set_faults(video_frozen=True)
+        assert wait_until(lambda: f.pipe.state == "video_lost", 3.0)
+        t_hover = f.first_received(t_fault, "rc 0 0 0 0")
+        assert t_hover is not None and t_hover - t_fault <= 0.6 + 1 / 30 + 1 / 20 + SLACK_S
+        assert wait_until(lambda: f.link.health().command_timeouts >= 1, 3.0)
+        assert time.monotonic() - t0 < 10
+
+
+def _swallow(fn, *a):
+    try:
+        fn(*a)
+    except Exception:
+        pass
