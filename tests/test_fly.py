@@ -104,8 +104,9 @@ def test_the_safety_policy_is_what_stops_the_drone(tmp_path):
     for r in on:
         assert r.outcome == "stopped" and not r.collided, r
         assert r.clearance_m > 0 and r.confirmed_at_s is not None and r.braking_m is not None
+        assert 0 < r.free_ahead_m < r.free_ahead_at_confirm_m   # stopped short of the wall, after seeing it
     for r in off:
-        assert r.collided, r                        # the same pilot, the same world: it flies into the wall
+        assert r.collided and r.free_ahead_m == 0, r   # the same pilot, the same world: it flies into the wall
         assert r.confirmed_at_s is not None          # the obstacle was seen; nothing acted on it
     # Recordings: JSON lines with every kind of record, and an mp4 that decodes.
     r = on[0]

@@ -355,10 +355,13 @@ def _cmd_fly(args: argparse.Namespace) -> int:
             for on in policies:
                 results.append(session.run(sc, safety=on, out=args.out))
     summary = fl.summarize(results)
-    print(f"{'scenario':<20} {'policy':<6} {'outcome':<9} {'clearance m':>11} {'at confirm m':>12} {'latency ms':>10}")
+    print(f"{'scenario':<20} {'policy':<6} {'outcome':<9} {'ahead m':>8} {'clear m':>8} {'confirm s':>9} "
+          f"{'ahead@conf':>10} {'latency ms':>10}")
     for r in results:
-        cc = "-" if r.clearance_at_confirm_m is None else f"{r.clearance_at_confirm_m:.2f}"
-        print(f"{r.scenario:<20} {'on' if r.safety else 'off':<6} {r.outcome:<9} {r.clearance_m:>11.2f} {cc:>12} {r.latency_mean_ms:>10.1f}")
+        cs = "-" if r.confirmed_at_s is None else f"{r.confirmed_at_s:.2f}"
+        ca = "-" if r.free_ahead_at_confirm_m is None else f"{r.free_ahead_at_confirm_m:.2f}"
+        print(f"{r.scenario:<20} {'on' if r.safety else 'off':<6} {r.outcome:<9} {r.free_ahead_m:>8.2f} {r.clearance_m:>8.2f} "
+              f"{cs:>9} {ca:>10} {r.latency_mean_ms:>10.1f}")
     print(json.dumps(summary, indent=1))
     args.out.mkdir(parents=True, exist_ok=True)
     report = {"config": {"speed": cfg.speed, "perception": cfg.perception, "preset": cfg.preset,

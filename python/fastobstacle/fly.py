@@ -152,6 +152,24 @@ class SimHooks:
             return math.inf
         return min(_point_geom_distance(p, k, pos, R, size, rb) for k, pos, R, size, rb, _ in geoms) - self.body_radius
 
+    def free_ahead(self, position: tuple[float, float, float], yaw_deg: float = 0.0, *, max_m: float = 8.0,
+                   step_m: float = 0.01) -> float:
+        """How far the body can move along the heading (FakeTello's yaw, degrees clockwise) from ``position``
+        before it touches an obstacle: the stopping distance that is left. ``max_m`` when nothing is hit."""
+        p = np.asarray(position, float)
+        if self.collides(tuple(p)):
+            return 0.0
+        yaw = math.radians(yaw_deg)
+        h = np.array([math.cos(yaw), -math.sin(yaw), 0.0])
+        d = 0.0
+        while d < max_m:
+            # Step by the clearance when it is large (nothing can be hit within it), finely near a surface.
+            c = self.clearance(tuple(p + h * d))
+            if c <= 0:
+                return round(d, 3)
+            d += max(step_m, c)
+        return max_m
+
     def nearest_category(self, position: tuple[float, float, float]) -> str | None:
         p = np.asarray(position, float)
         with self._lock:
@@ -362,12 +380,15 @@ class RunResult:
     collided: bool
     #: Distance from the body to the nearest obstacle where the run ended (m); at the collision it is ≤ 0.
     clearance_m: float
+    #: Free path left straight ahead where the run ended (m): the stopping distance to the obstacle.
+    free_ahead_m: float
     #: Forward distance flown (m).
     distance_m: float
     duration_s: float
-    #: Seconds from the start to the first confirmed obstacle, and the clearance then.
+    #: Seconds from the start to the first confirmed obstacle, the clearance and the free path ahead then.
     confirmed_at_s: float | None
     clearance_at_confirm_m: float | None
+    free_ahead_at_confirm_m: float | None
     #: Metres travelled from the confirmation to standstill.
     braking_m: float | None
     #: Capture → decision latency over the run's frames (ms).
@@ -459,7 +480,7 @@ class SimSession:
                         on_record=rec.record if rec else None, on_frame=rec.frame if rec else None,
                         on_command=rec.command if rec else None)
         x0 = scenario.start[0]
-        confirmed_at = clear_at_confirm = x_at_confirm = None
+        confirmed_at = clear_at_confirm = x_at_confirm = ahead_at_confirm = None
         outcome = "timeout"
         still_since = None
         t0 = time.monotonic()
@@ -477,6 +498,7 @@ class SimSession:
                 if confirmed_at is None and pipe.debouncer.confirmed:
                     confirmed_at, x_at_confirm = t, pos[0]
                     clear_at_confirm = self.hooks.clearance(pos)
+                    ahead_at_confirm = self.hooks.free_ahead(pos, k.pose.yaw)
                 if len(self.fake.collisions) > n0:
                     outcome = "collision"
                     break
@@ -500,14 +522,16 @@ class SimSession:
         else:
             end_pos = k.pose.position
         clearance = self.hooks.clearance(end_pos)
+        ahead = 0.0 if outcome == "collision" else self.hooks.free_ahead(end_pos, k.pose.yaw)
         lat = np.array([r.latency_ms for r in stats.records]) if stats.records else np.array([np.nan])
         per = np.array([r.perception_ms for r in stats.records]) if stats.records else np.array([np.nan])
         res = RunResult(
             scenario=scenario.name, category=scenario.category, seed=scenario.seed, safety=safety,
             perception=cfg.perception, preset=cfg.preset, outcome=outcome, collided=outcome == "collision",
-            clearance_m=round(float(clearance), 4), distance_m=round(float(end_pos[0] - x0), 4),
+            clearance_m=round(float(clearance), 4), free_ahead_m=round(float(ahead), 3), distance_m=round(float(end_pos[0] - x0), 4),
             duration_s=round(time.monotonic() - t0, 3), confirmed_at_s=None if confirmed_at is None else round(confirmed_at, 3),
             clearance_at_confirm_m=None if clear_at_confirm is None else round(float(clear_at_confirm), 4),
+            free_ahead_at_confirm_m=None if ahead_at_confirm is None else round(float(ahead_at_confirm), 3),
             braking_m=None if x_at_confirm is None or outcome == "collision" else round(float(end_pos[0] - x_at_confirm), 4),
             latency_mean_ms=round(float(np.nanmean(lat)), 2), latency_p95_ms=round(float(np.nanpercentile(lat, 95)), 2),
             perception_ms_mean=round(float(np.nanmean(per)), 2), frames_captured=stats.frames_captured,
@@ -555,6 +579,8 @@ def summarize(results: list[RunResult]) -> dict:
             "runs": len(rs), "stopped": len(stopped), "collisions": sum(r.collided for r in rs),
             "timeouts": sum(r.outcome == "timeout" for r in rs),
             "stop_clearance_m": _describe([r.clearance_m for r in stopped]),
+            "stop_free_ahead_m": _describe([r.free_ahead_m for r in stopped]),
+            "free_ahead_at_confirm_m": _describe([r.free_ahead_at_confirm_m for r in rs if r.free_ahead_at_confirm_m is not None]),
             "clearance_at_confirm_m": _describe([r.clearance_at_confirm_m for r in rs if r.clearance_at_confirm_m is not None]),
             "braking_m": _describe([r.braking_m for r in stopped if r.braking_m is not None]),
             "confirmed_runs": len(conf),
@@ -732,8 +758,9 @@ def soak(frames: int = 10_000, *, out: Path | None = None, fps: float = 30.0, sa
 
     if isinstance(frames, bool) or not isinstance(frames, int) or frames < 100:
         raise InvalidInputError(f"frames: expected an integer ≥ 100, got {frames!r}")
+    # FakeTello keeps a log of received commands; a short one, so that the soak measures the flight code.
     fake = FakeTello(FakeTelloConfig(command_port=0, state_port=_free_port(), video_port=_free_port(),
-                                     video_size=(320, 240), fps=fps)).start()
+                                     video_size=(320, 240), fps=fps, received_log=500)).start()
     tracemalloc.start()
     samples: list[dict] = []
     try:

@@ -47,6 +47,7 @@ import math
 import socket
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from fractions import Fraction
@@ -271,6 +272,8 @@ class FakeTelloConfig:
     realtime: bool = True
     #: Seed of the fault-injection draws.
     seed: int = 0
+    #: How many received command lines :attr:`FakeTello.received` keeps (the newest).
+    received_log: int = 10_000
     serial_number: str = "0TQZFAKE000001"
     sdk_version: str = "20"
 
@@ -291,6 +294,8 @@ class FakeTelloConfig:
         if isinstance(self.keyframe_interval, bool) or not isinstance(self.keyframe_interval, int) \
                 or self.keyframe_interval < 1:
             raise ValueError(f"keyframe_interval: expected an integer ≥ 1, got {self.keyframe_interval!r}")
+        if isinstance(self.received_log, bool) or not isinstance(self.received_log, int) or self.received_log < 1:
+            raise ValueError(f"received_log: expected an integer ≥ 1, got {self.received_log!r}")
         if not 0 < self.battery_start <= 100:
             raise ValueError(f"battery_start: expected a percentage in (0, 100], got {self.battery_start!r}")
 
@@ -349,8 +354,9 @@ class FakeTello:
         self._seq = 0
         self.counters = _Counters()
         self.collisions: list[Collision] = []
-        #: Every command line received, in order (rc included), with its arrival time (monotonic).
-        self.received: list[tuple[float, str]] = []
+        #: The newest ``received_log`` command lines received, in order (rc included), with their arrival
+        #: time (monotonic). Bounded: rc at 20 Hz would otherwise grow it by ~3 kB/s for as long as it runs.
+        self.received: deque[tuple[float, str]] = deque(maxlen=self.config.received_log)
         self._client: str | None = None   # the address that sent "command": state and video go there
         self._streaming = False
         self._reset_flight_state()
