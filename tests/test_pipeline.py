@@ -333,3 +333,35 @@ def test_image_folder_and_video_file_sources_give_rgb(tmp_path):
     empty.mkdir()
     with pytest.raises(InvalidInputError, match="folder"):
         list(image_folder_source(empty))
+
+
+def test_pipeline_memory_stays_flat_over_many_frames():
+    """A short soak (the 10,000-frame one with video and the model is ``fastobstacle fly --soak``)."""
+    import tracemalloc
+
+    frame = np.zeros((24, 32, 3), np.uint8)
+    marks = {}
+
+    def source():
+        for k in range(3000):
+            if k in (1000, 2999):
+                marks[k] = tracemalloc.get_traced_memory()[0]
+            time.sleep(0.001)          # ~1000 frames/s: perception keeps up with most of them
+            yield frame, time.monotonic()
+
+    ctl = RecordingController()
+    ctl.rc = type("Bounded", (), {"append": lambda self, x: None})()   # the test double must not grow either
+    records = []
+    tracemalloc.start()
+    try:
+        pipe = Pipeline(source(), lambda f: (False, 0.0), ctl, lambda t: (0, 0, 0, 0), history=200,
+                        on_record=lambda r: records.__setitem__(slice(None), [r]))
+        with pipe:
+            assert wait_until(lambda: 2999 in marks, 30.0)
+    finally:
+        tracemalloc.stop()
+    assert pipe.stats.frames_captured == 3000 and pipe.stats.frames_processed > 1000
+    assert len(pipe.stats.records) <= 200
+    # 2000 frames after the window filled: no growth beyond allocator noise (a record is ~0.5 kB, so keeping
+    # them all would add ~1 MB).
+    assert marks[2999] - marks[1000] < 128 * 1024, (marks[2999] - marks[1000])
