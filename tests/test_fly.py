@@ -242,3 +242,33 @@ def _swallow(fn, *a):
         fn(*a)
     except Exception:
         pass
+
+
+# ------------------------------------------------------------------------------------------- fly --tello
+
+def test_no_window_here_is_detected_with_a_reason():
+    ok, why = fl.gui_available()
+    if ok:   # a GUI build of OpenCV with a display: nothing to check here
+        pytest.skip("this machine can open OpenCV windows")
+    assert why and ("headless" in why or "display" in why or "window" in why)
+
+
+def test_keys_follow_spec_4():
+    assert fl.rc_from_key(65362) == (0, 50, 0, 0) and fl.rc_from_key(65364) == (0, -50, 0, 0)
+    assert fl.rc_from_key(65361) == (-50, 0, 0, 0) and fl.rc_from_key(65363) == (50, 0, 0, 0)
+    assert fl.rc_from_key(ord("w")) == (0, 0, 50, 0) and fl.rc_from_key(ord("s")) == (0, 0, -50, 0)
+    assert fl.rc_from_key(ord("a")) == (0, 0, 0, -50) and fl.rc_from_key(ord("d")) == (0, 0, 0, 50)
+    assert fl.rc_from_key(ord("1")) == "takeoff" and fl.rc_from_key(ord("2")) == "land"
+    assert fl.rc_from_key(27) == "quit" and fl.rc_from_key(ord("x")) is None
+    pilot = fl.KeyPilot(hold_s=0.2)
+    pilot.press((0, 50, 0, 0))
+    assert pilot(0.0) == (0, 50, 0, 0)
+    time.sleep(0.25)
+    assert pilot(0.0) == (0, 0, 0, 0)             # released key: hover
+
+
+def test_fly_cli_needs_one_mode():
+    from fastobstacle.cli import main
+
+    assert main(["fly"]) == 2
+    assert main(["fly", "--sim", "--soak", "100"]) == 2

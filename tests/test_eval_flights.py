@@ -1,0 +1,61 @@
+"""The flight benchmark: SPEC §8's counts, the per-flight verdict with the 0.5 s rule, a real (small) run."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fastobstacle import InvalidInputError
+from fastobstacle import eval_flights as ef
+
+
+def test_the_plan_has_spec_8s_counts_and_the_sim_flights_seeds():
+    from fastobstacle.sim.datasets import split_rng
+
+    plan = ef.flight_plan()
+    assert len(plan) == 112
+    by = {c: sum(p[0] == c for p in plan) for c in ef.COUNTS}
+    assert by == {"static": 24, "walls_windows": 10, "moving_hover": 54, "moving_flying": 24}
+    assert by["static"] + by["walls_windows"] == 34
+    rng = split_rng(0, "moving_hover")           # what `fastobstacle sim flights` draws for this category
+    assert [p[2] for p in plan if p[0] == "moving_hover"][:3] == [int(rng.integers(2**31)) for _ in range(3)]
+    small = ef.flight_plan(limit=5)
+    assert len(small) == 5 and {p[0] for p in small} == set(ef.COUNTS)   # round-robin: every category shows
+    with pytest.raises(InvalidInputError, match="counts"):
+        ef.flight_plan({"indoor": 3})
+    with pytest.raises(InvalidInputError, match="limit"):
+        ef.flight_plan(limit=0)
+
+
+def test_verdict_with_the_half_second_rule():
+    t = np.arange(40) * 0.1
+    gt = np.zeros(40, bool)
+    gt[20:30] = True
+    hit = np.zeros(40, bool)
+    hit[22:30] = True
+    assert ef.verdict(t, gt, hit)[0] == "correct"
+    short = np.zeros(40, bool)
+    short[22:26] = True                           # 0.4 s: ignored, so the collision was missed
+    assert ef.verdict(t, gt, short)[0] == "fn"
+    false = hit.copy()
+    false[2:10] = True                            # 0.8 s of obstacle far from any ground truth
+    v, missed, n_false, ng, nd = ef.verdict(t, gt, false)
+    assert (v, missed, n_false, ng, nd) == ("fp", 0, 1, 1, 2)
+    flicker = np.zeros(40, bool)
+    flicker[5:9] = True                           # short false events are ignored too
+    assert ef.verdict(t, np.zeros(40, bool), flicker)[0] == "correct"
+    assert ef.verdict(t, np.zeros(40, bool), np.zeros(40, bool))[0] == "correct"
+
+
+def test_a_small_real_run_gives_tables_beside_the_paper():
+    plan = ef.flight_plan(limit=2)
+    res = ef.evaluate_flights(plan, modes=("oracle-center", "oracle-reference"), fps=5.0, width=160, height=120)
+    assert res["flights"] == 2 and res["frames"] > 10
+    for mode in ("oracle-center", "oracle-reference"):
+        total = res["tables"][mode]["total"]
+        assert total["flights"] == 2 and total["correct"] + total["fp"] + total["fn"] == 2
+    assert res["paper"] == {"flights": 112, "correct": 96, "fp": 1, "fn": 15}
+    text = ef.format_tables(res)
+    assert "paper (SPEC §8)" in text and "oracle-center" in text
+    with pytest.raises(InvalidInputError, match="modes"):
+        ef.evaluate_flights(plan, modes=("lidar-center",))
