@@ -365,3 +365,20 @@ def test_pipeline_memory_stays_flat_over_many_frames():
     # 2000 frames after the window filled: no growth beyond allocator noise (a record is ~0.5 kB, so keeping
     # them all would add ~1 MB).
     assert marks[2999] - marks[1000] < 128 * 1024, (marks[2999] - marks[1000])
+
+
+def test_sim_flight_source_renders_the_flight():
+    from fastobstacle import sim
+    from fastobstacle.pipeline import sim_flight_source
+
+    flight = sim.make_flight("moving_hover", 1)
+    depth: dict = {}
+    out = []
+    for rgb, t in sim_flight_source(flight, sim.CameraConfig(80, 60), fps=4.0, realtime=False, depth_out=depth):
+        out.append((rgb, t, depth["depth"]))
+    assert len(out) == int(flight.duration * 4) + 1
+    rgb, _, d = out[0]
+    assert rgb.shape == (60, 80, 3) and rgb.dtype == np.uint8 and d.shape == (60, 80)
+    assert not all(np.array_equal(out[0][0], o[0]) for o in out[1:])   # the mover moves
+    with pytest.raises(InvalidInputError, match="fps"):
+        next(sim_flight_source(flight, fps=0))

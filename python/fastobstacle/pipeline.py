@@ -14,7 +14,7 @@ Pieces, each usable alone:
 - :class:`Pipeline` — the threads, the per-frame latency from capture to decision, and the record of it all.
 
 Frame sources yield ``(frame_rgb, capture_time)`` with ``time.monotonic()`` clocks; see the ``*_source``
-functions and :class:`TelloSource` / :class:`SimSource`. A controller is anything with
+functions (``sim_flight_source`` renders the simulated world) and :class:`TelloSource`. A controller is anything with
 ``send_rc(lr, fb, ud, yaw)``, ``land()`` and either ``link_age_s() -> float`` (seconds since the last sign of
 the drone; the policy's ``link_timeout_s`` is applied to it) or ``link_alive() -> bool``;
 :class:`TelloController` adapts a :class:`fastobstacle.tello.TelloLink`.
