@@ -91,8 +91,11 @@ def test_the_safety_policy_is_what_stops_the_drone(tmp_path):
     """The same three scenarios flown with the policy and without it, through the real protocol. The oracle
     perception (true depth → Algorithm 1) keeps the test about the control path; ``fastobstacle fly --sim``
     reports the model's runs (README, "Flying")."""
-    scs = fl.scenarios(3, seed=0, kinds=("walls_windows",))
-    cfg = fl.FlyConfig(perception="oracle", preset="center", max_time_s=12.0, settle_s=1.0)
+    # Three of the wall scenarios of `fly --sim --count 20` whose wall is nearest the start (short runs).
+    wanted = ("walls_windows-9", "walls_windows-43", "walls_windows-53")
+    scs = [s for s in fl.scenarios(20, seed=0) if s.name in wanted]   # the CLI's 20, as in the README
+    assert [s.name for s in scs] == list(wanted)
+    cfg = fl.FlyConfig(perception="oracle", preset="center", max_time_s=12.0, settle_s=0.6)
     results = []
     with fl.SimSession(cfg) as session:
         for sc in scs:
