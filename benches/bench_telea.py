@@ -15,13 +15,18 @@ from __future__ import annotations
 
 import argparse
 import platform
+import sys
 import statistics
 import time
+from pathlib import Path
 
 import cv2
 import numpy as np
 
 import fastobstacle as fo
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from _scenes import depth_scene  # noqa: E402  (the scene the Telea tests measure accuracy on)
 
 try:  # only for the nearest-sample reference column
     from scipy import ndimage
@@ -29,13 +34,6 @@ except ImportError:  # pragma: no cover
     ndimage = None
 
 
-def depth_scene(h: int, w: int) -> np.ndarray:
-    yy, xx = np.mgrid[0:h, 0:w].astype(np.float64)
-    ground = 2.0 + 38.0 * (1.0 - yy / h) ** 2
-    wall = 12.0 + 6.0 * xx / w
-    d = np.minimum(ground, wall)
-    d += 1.5 * np.exp(-(((yy - 0.6 * h) / (0.15 * h)) ** 2 + ((xx - 0.3 * w) / (0.2 * w)) ** 2))
-    return d.astype(np.float32)
 
 
 def nearest_fill(img: np.ndarray, mask: np.ndarray) -> np.ndarray | None:

@@ -8,6 +8,7 @@ import pytest
 from scipy import ndimage
 
 import fastobstacle as fo
+from _scenes import depth_scene
 from fastobstacle import InvalidInputError
 
 CV_MAJOR = int(cv2.__version__.split(".")[0])
@@ -230,14 +231,6 @@ def test_single_row_or_column_images_are_filled_safely(shape: tuple[int, int], m
 # ---------------------------------------------------------------------------------------- fast mode
 
 
-def depth_scene(h: int, w: int) -> np.ndarray:
-    """A smooth depth field in metres (2–40 m): a receding ground plane, a slanted wall and a bump."""
-    yy, xx = np.mgrid[0:h, 0:w].astype(np.float64)
-    ground = 2.0 + 38.0 * (1.0 - yy / h) ** 2
-    wall = 12.0 + 6.0 * xx / w
-    d = np.minimum(ground, wall)
-    d += 1.5 * np.exp(-(((yy - 0.6 * h) / (0.15 * h)) ** 2 + ((xx - 0.3 * w) / (0.2 * w)) ** 2))
-    return d.astype(np.float32)
 
 
 def nearest_fill(img: np.ndarray, mask: np.ndarray) -> np.ndarray:

@@ -32,6 +32,7 @@ import numpy as np
 
 from ._arrays import as_int, as_number
 from ._core import InvalidInputError
+from .images import as_rgb_u8
 from .densify import densify, rgbd
 from .detector import Detections, Detector
 
@@ -87,13 +88,7 @@ def make_input(kind: str, rgb: np.ndarray, sparse: np.ndarray | None = None, *, 
     depth from :func:`densify_input` — (H, W, 4) uint8.
     """
     k = _kind(kind)
-    img = np.asarray(rgb)
-    if not isinstance(rgb, np.ndarray):
-        raise TypeError(f"rgb: expected a NumPy array (H, W, 3) uint8, got {type(rgb).__name__}")
-    if img.dtype != np.uint8:
-        raise TypeError(f"rgb: dtype must be uint8, got {img.dtype}")
-    if img.ndim != 3 or img.shape[2] != 3:
-        raise InvalidInputError(f"rgb: expected shape (H, W, 3), got {img.shape}")
+    img = as_rgb_u8(rgb, "rgb")
     if k == "rgb":
         return img
     if sparse is None:

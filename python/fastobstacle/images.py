@@ -81,3 +81,14 @@ def as_color_image(image: object, name: str = "image") -> np.ndarray:
             raise InvalidInputError(f"{name}: float32 images must be in [0, 1], got values in [{lo:g}, {hi:g}] "
                                     f"(uint8 0..255 data? pass it as uint8)")
     return arr
+
+
+def as_rgb_u8(image: object, name: str = "rgb") -> np.ndarray:
+    """``image`` as an (H, W, 3) uint8 array, or a ``TypeError`` / ``InvalidInputError`` naming ``name``."""
+    if not isinstance(image, np.ndarray):
+        raise TypeError(f"{name}: expected a NumPy array (H, W, 3) uint8, got {type(image).__name__}")
+    if image.dtype != np.uint8:
+        raise TypeError(f"{name}: dtype must be uint8, got {image.dtype}")
+    if image.ndim != 3 or image.shape[2] != 3:
+        raise InvalidInputError(f"{name}: expected shape (H, W, 3), got {image.shape}")
+    return np.asarray(image)

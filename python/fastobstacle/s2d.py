@@ -23,6 +23,7 @@ import numpy as np
 
 from ._arrays import as_int
 from ._core import InvalidInputError
+from .images import as_rgb_u8
 
 log = logging.getLogger(__name__)
 
@@ -81,13 +82,7 @@ class SparseToDense:
     def predict(self, rgb: np.ndarray, sparse: np.ndarray, sample_mask: np.ndarray | None = None) -> np.ndarray:
         """Dense float32 (H, W) depth in metres from ``rgb`` (H, W, 3) uint8 **RGB order** and ``sparse``
         (H, W) metres, 0 = no sample (or ``sample_mask`` says which pixels are samples)."""
-        img = np.asarray(rgb)
-        if not isinstance(rgb, np.ndarray):
-            raise TypeError(f"rgb: expected a NumPy array, got {type(rgb).__name__}")
-        if img.dtype != np.uint8:
-            raise TypeError(f"rgb: dtype must be uint8, got {img.dtype}")
-        if img.ndim != 3 or img.shape[2] != 3:
-            raise InvalidInputError(f"rgb: expected shape (H, W, 3), got {img.shape}")
+        img = as_rgb_u8(rgb, "rgb")
         d = np.asarray(sparse)
         if not isinstance(sparse, np.ndarray) or d.dtype not in (np.float32, np.float64):
             raise TypeError(f"sparse: expected a float32/float64 NumPy array, got "
