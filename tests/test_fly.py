@@ -85,17 +85,40 @@ def test_fly_config_validates():
         fl.obstacle_config("fancy")
 
 
+def test_path_preset_flags_a_box_on_the_floor_at_the_stop_distance():
+    """A box on the floor chains with the floor and the walls into one DBSCAN cluster whose mean depth stays
+    far, so the cluster-mean presets miss it even in exact depth; ``path`` judges cells and flags it once it is
+    nearer than the stop distance — and not before."""
+    from _scenes import room_with_box
+
+    det = {p: ObstacleDetector(fl.obstacle_config(p)) for p in fl.PRESETS}
+    for distance in (None, 3.0, 2.0, 1.6):
+        r = det["path"].detect(room_with_box(distance))
+        assert not r.obstacle and r.roi_fraction <= fl.PATH_ROI_THRESHOLD, (distance, r.roi_fraction)
+    for distance in (1.4, 1.0, 0.6):
+        r = det["path"].detect(room_with_box(distance))
+        assert r.obstacle, (distance, r.roi_fraction)
+    for distance in (1.4, 1.0):   # the chained cluster's mean is far: only under the nose does center see it
+        assert not det["center"].detect(room_with_box(distance)).obstacle
+    # The box covers more of the ROI the nearer it is; the threshold scales with the stop distance.
+    fr = [det["path"].detect(room_with_box(d)).roi_fraction for d in (1.4, 1.0, 0.6)]
+    assert fr == sorted(fr)
+    near = ObstacleDetector(fl.obstacle_config("path", stop_distance=1.0))
+    assert not near.detect(room_with_box(1.2)).obstacle and near.detect(room_with_box(0.8)).obstacle
+
+
 # ------------------------------------------------------------------------------------------- closed loop
 
 def test_the_safety_policy_is_what_stops_the_drone(tmp_path):
-    """The same three scenarios flown with the policy and without it, through the real protocol. The oracle
-    perception (true depth → Algorithm 1) keeps the test about the control path; ``fastobstacle fly --sim``
-    reports the model's runs (README, "Flying")."""
-    # Three of the wall scenarios of `fly --sim --count 20` whose wall is nearest the start (short runs).
-    wanted = ("walls_windows-9", "walls_windows-43", "walls_windows-53")
-    scs = [s for s in fl.scenarios(20, seed=0) if s.name in wanted]   # the CLI's 20, as in the README
+    """The same scenarios flown with the policy and without it, through the real protocol: two walls and two
+    boxes standing on the floor. The oracle perception (true depth → Algorithm 1 with the ``path`` preset)
+    keeps the test about the control path; ``fastobstacle fly --sim`` reports the model's runs (README,
+    "Flying")."""
+    # Of the CLI's 20 scenarios (as in the README), the walls and boxes nearest the start (short runs).
+    wanted = ("walls_windows-9", "static-30", "walls_windows-43", "static-44")
+    scs = [s for s in fl.scenarios(20, seed=0) if s.name in wanted]
     assert [s.name for s in scs] == list(wanted)
-    cfg = fl.FlyConfig(perception="oracle", preset="center", max_time_s=12.0, settle_s=0.6)
+    cfg = fl.FlyConfig(perception="oracle", preset="path", max_time_s=12.0, settle_s=0.6)
     results = []
     with fl.SimSession(cfg) as session:
         for sc in scs:
@@ -124,7 +147,7 @@ def test_the_safety_policy_is_what_stops_the_drone(tmp_path):
     cap.release()
     assert ok and img.shape == (240, 320, 3) and n > 10
     s = fl.summarize(results)
-    assert s["on/oracle/center"]["stopped"] == 3 and s["off/oracle/center"]["collisions"] == 3
+    assert s["on/oracle/path"]["stopped"] == 4 and s["off/oracle/path"]["collisions"] == 4
 
 
 # ------------------------------------------------------------------------------------------- reliability

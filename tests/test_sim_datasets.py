@@ -1,4 +1,4 @@
-"""The data-set writers through the command line: `fastobstacle sim depth | flights | drones`."""
+"""The data-set writers through the command line: `fastobstacle sim depth | approach | flights | drones`."""
 
 from __future__ import annotations
 
@@ -51,6 +51,34 @@ def test_depth_set_same_seed_same_bytes_and_independent_splits(tmp_path):
     with sim.World(scene, sim.CameraConfig(meta["camera"]["width"], meta["camera"]["height"])) as w:
         w.set_ego_pose(np.array(frame["poses"]["T_world_from_body"]))
         np.testing.assert_allclose(depth / 1000.0, w.render().depth, atol=0.0006)
+
+
+def test_approach_set_looks_down_the_flight_path_and_is_seeded(tmp_path):
+    args = ("approach", "--size", "64x48", "--count", "12", "--views-per-flight", "4")
+    a = run(*args, "--seed", "3", "--out", str(tmp_path / "a"))
+    assert a.returncode == 0, a.stderr
+    assert "sim approach" in a.stderr  # the progress bar
+    b = run(*args, "--seed", "3", "--out", str(tmp_path / "b"))
+    c = run(*args, "--seed", "4", "--out", str(tmp_path / "c"))
+    da, db, dc = (_digest(tmp_path / k) for k in "abc")
+    assert da == db and da["rgb/000000.png"] != dc["rgb/000000.png"]
+    from fastobstacle.depth_io import find_rgbd_pairs
+
+    pairs = find_rgbd_pairs(tmp_path / "a")
+    assert len(pairs) == 12
+    frames = [json.loads(x) for x in (tmp_path / "a" / "frames.jsonl").read_text().splitlines()]
+    assert {f["category"] for f in frames} <= set(sim.CATEGORIES)
+    for (rgb_path, depth_path), f in zip(pairs, frames):
+        depth = cv2.imread(str(depth_path), cv2.IMREAD_UNCHANGED)
+        assert depth.dtype == np.uint16 and depth.shape == (48, 64)
+        assert depth.min() >= 200   # never closer than min_clearance (0.2 m) to anything
+        T = np.array(f["poses"]["T_world_from_body"])
+        heading = np.degrees(np.arctan2(T[1, 0], T[0, 0]))
+        assert abs(heading) <= np.degrees(0.3) + 1e-6   # down the flight path (+x), yaw jitter at most 0.3 rad
+    with pytest.raises(Exception, match="views_per_flight"):
+        sim.write_approach_set(tmp_path / "x", count=1, views_per_flight=0)
+    with pytest.raises(Exception, match="min_clearance"):
+        sim.write_approach_set(tmp_path / "x", count=1, min_clearance=float("nan"))
 
 
 def test_flights_have_per_frame_labels_in_every_category(tmp_path):

@@ -9,8 +9,8 @@ Subcommands:
   eval      ``eval depth`` (depth model, SPEC §3) and ``eval detect`` (the thesis's five detector inputs).
   darknet2onnx  Convert a Darknet YOLO (.cfg + .weights) to ONNX for fastobstacle.Detector.
   lidar-view  A KITTI-format frame's image with its projected LiDAR depth and each densified variant.
-  sim       Data sets from the simulated world (needs the ``sim`` extra): ``sim depth``, ``sim flights``,
-            ``sim drones``.
+  sim       Data sets from the simulated world (needs the ``sim`` extra): ``sim depth``, ``sim approach``,
+            ``sim flights``, ``sim drones``.
   fly       The closed loop: ``fly --sim`` (FakeTello + djitellopy + MuJoCo world), ``fly --tello`` (a real
             drone at 192.168.10.1), ``fly --soak N`` (memory over N frames of the whole loop).
   eval flights  SPEC §8's flight benchmark in the simulated world, beside the paper's table.
@@ -167,6 +167,16 @@ def _cmd_sim_depth(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sim_approach(args: argparse.Namespace) -> int:
+    from .sim import write_approach_set
+
+    with tqdm(total=args.count, desc="sim approach", unit="view") as bar:
+        write_approach_set(args.out, count=args.count, seed=args.seed, camera=_sim_camera(args),
+                           views_per_flight=args.views_per_flight, progress=bar.update)
+    print(f"wrote {args.count} RGB + depth pairs down simulated flight paths to {args.out}")
+    return 0
+
+
 def _cmd_sim_flights(args: argparse.Namespace) -> int:
     from .sim import CATEGORIES, write_flights
     from .sim.datasets import flight_frame_count
@@ -213,6 +223,12 @@ def _add_sim(sub: argparse._SubParsersAction) -> None:
     d.add_argument("--test", type=int, default=8, help="test views (default: %(default)s)")
     d.add_argument("--views-per-scene", type=int, default=8, help="views rendered per random room (default: %(default)s)")
     d.set_defaults(func=_cmd_sim_depth)
+
+    a = simsub.add_parser("approach", help="RGB + depth pairs down the flight path of SPEC §8's flights (depth training)")
+    common(a, "sim-approach")
+    a.add_argument("--count", type=int, default=64, help="views (default: %(default)s)")
+    a.add_argument("--views-per-flight", type=int, default=8, help="views per simulated flight (default: %(default)s)")
+    a.set_defaults(func=_cmd_sim_approach)
 
     f = simsub.add_parser("flights", help="flight sequences in SPEC §8's categories with per-frame labels")
     common(f, "sim-flights")
@@ -571,8 +587,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="flights per category instead of SPEC §8's counts (24 static + 10 walls_windows, 54, 24)")
     efl.add_argument("--limit", type=int, default=None, help="at most this many flights (round-robin over categories)")
     efl.add_argument("--modes", nargs="+", default=None,
-                     help="model-<preset> / oracle-<preset> with preset reference, metric or center "
-                          "(default: model-reference model-metric model-center oracle-reference oracle-center)")
+                     help="model-<preset> / oracle-<preset> with preset reference, metric, center or path "
+                          "(default: model-reference model-center model-path oracle-reference oracle-center oracle-path)")
     efl.add_argument("--fps", type=float, default=10.0, help="frames per second along each flight (default: %(default)s)")
     efl.add_argument("--size", type=int, nargs=2, metavar=("W", "H"), default=(320, 240))
     efl.add_argument("--seed", type=int, default=0)
@@ -592,7 +608,8 @@ def build_parser() -> argparse.ArgumentParser:
     fy.add_argument("--both", action="store_true", help="--sim: fly every scenario with and without the policy")
     fy.add_argument("--perception", choices=("model", "oracle"), default="model",
                     help="model: RGB -> depth model -> Algorithm 1 (default); oracle: the simulator's true depth -> Algorithm 1")
-    fy.add_argument("--preset", choices=("reference", "metric", "center"), default="center", help="(default: %(default)s)")
+    fy.add_argument("--preset", choices=("reference", "metric", "center", "path"), default="path",
+                    help="Algorithm 1 parameters (README, \"Flying\"; default: %(default)s)")
     fy.add_argument("--stop-distance", type=float, default=1.5, help="metric presets: metres (default: %(default)s)")
     fy.add_argument("--on-obstacle", choices=("hover", "back_off", "land"), default="hover")
     fy.add_argument("--speed", type=int, default=20, help="--sim pilot's forward rc, of 100 (default: %(default)s)")

@@ -38,7 +38,7 @@ log = logging.getLogger(__name__)
 COUNTS = {"static": 24, "walls_windows": 10, "moving_hover": 54, "moving_flying": 24}
 #: The paper's result (SPEC §8).
 PAPER = {"flights": 112, "correct": 96, "fp": 1, "fn": 15}
-DEFAULT_MODES = ("model-reference", "model-metric", "model-center", "oracle-reference", "oracle-center")
+DEFAULT_MODES = ("model-reference", "model-center", "model-path", "oracle-reference", "oracle-center", "oracle-path")
 
 
 @dataclass(frozen=True)

@@ -42,12 +42,20 @@ log = logging.getLogger(__name__)
 #: ``center`` is ``metric`` with the ROI on the drone's path — the image centre and a little below, for a
 #: level camera at the drone's own height and a body that reaches below it — instead of the reference's
 #: upper-middle band, and a lower ROI share (0.2): a 60 cm box 1 m ahead fills only part of any ROI.
-PRESETS = ("reference", "metric", "center")
+#: ``path`` keeps that ROI but judges cells, not cluster means: a cell is foreground when it is nearer than
+#: the stop distance (``pixel_max_depth``) and its DBSCAN label's mean lies within twice that distance. A box
+#: on the floor shares one DBSCAN cluster with the floor and the walls behind it (their depths chain in
+#: ``eps`` steps), so that cluster's mean stays metres away until the box is under the nose; ``center``
+#: therefore flags such boxes only 0.2–0.4 m ahead even with true depth, ``path`` at the stop distance.
+PRESETS = ("reference", "metric", "center", "path")
 PERCEPTIONS = ("model", "oracle")
-#: The central ROI of the ``center`` preset, as fractions of the grid (rows, then columns).
+#: The central ROI of the ``center`` and ``path`` presets, as fractions of the grid (rows, then columns).
 CENTER_ROI = Roi.fractions(0.35, 0.75, 0.3, 0.7)
 #: The ``center`` preset flags an obstacle when more than this share of its ROI is near.
 CENTER_ROI_THRESHOLD = 0.2
+#: The ``path`` preset flags an obstacle when more than this share of its ROI is nearer than the stop
+#: distance (a 60 × 75 cm box at 1.5 m covers about a third of the ROI).
+PATH_ROI_THRESHOLD = 0.1
 
 
 def obstacle_config(preset: str, *, input_shape: tuple[int, int] = (240, 320), stop_distance: float = 1.5) -> ObstacleConfig:
@@ -59,6 +67,12 @@ def obstacle_config(preset: str, *, input_shape: tuple[int, int] = (240, 320), s
     if preset == "center":
         return replace(ObstacleConfig.metric(0.2, 10.0, stop_distance=stop_distance, input_shape=input_shape), roi=CENTER_ROI,
                        roi_threshold=CENTER_ROI_THRESHOLD)
+    if preset == "path":
+        metric = ObstacleConfig.metric(0.2, 10.0, stop_distance=stop_distance, input_shape=input_shape)
+        near, far = metric.depth_range  # type: ignore[misc]
+        level = lambda d: (d - near) / (far - near) * 255.0  # noqa: E731  (metres → the grid's 0..255)
+        return replace(metric, roi=CENTER_ROI, roi_threshold=PATH_ROI_THRESHOLD, pixel_max_depth=level(stop_distance),
+                       max_mean_depth=min(level(2.0 * stop_distance), 255.0))
     raise InvalidInputError(f"preset: expected one of {PRESETS}, got {preset!r}")
 
 
@@ -336,7 +350,7 @@ class FlyConfig:
     #: rc forward speed of the scripted pilot (of 100; FakeTello: 100 = 3 m/s).
     speed: int = 20
     perception: str = "model"
-    preset: str = "center"
+    preset: str = "path"
     #: Metres: the metric presets flag clusters nearer than this.
     stop_distance: float = 1.5
     safety: SafetyConfig = field(default_factory=SafetyConfig)
@@ -657,7 +671,7 @@ class KeyPilot:
         return self._rc if time.monotonic() < self._until else (0, 0, 0, 0)
 
 
-def fly_tello(*, out: Path, preset: str = "center", stop_distance: float = 1.5, safety: SafetyConfig = SafetyConfig(),
+def fly_tello(*, out: Path, preset: str = "path", stop_distance: float = 1.5, safety: SafetyConfig = SafetyConfig(),
               headless: bool | None = None, forward: int = 0, duration_s: float = 10.0, threads: int = 2,
               host: str | None = None) -> dict:
     """The loop on a real Tello (``fastobstacle fly --tello``): the same pipeline, link, perception and
@@ -769,7 +783,7 @@ def soak(frames: int = 10_000, *, out: Path | None = None, fps: float = 30.0, sa
                                        video_port=fc.video_port)) as link:
             link.streamon()
             fake.reset(position=(2.0, 0.0, 0.9), yaw=0.0)
-            ocfg = obstacle_config("center")
+            ocfg = obstacle_config("path")
             if perception == "model":
                 from .depth_model import DepthModel
                 from .monocular import MonocularObstacleDetector

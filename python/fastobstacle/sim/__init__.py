@@ -20,7 +20,7 @@ installed) before it imports ``mujoco``, unless you set ``MUJOCO_GL`` yourself. 
 
 from . import _gl  # noqa: F401  (must run before anything imports mujoco)
 from .datasets import (CATEGORIES, Flight, Trajectory, depth_to_png, fly, make_flight, sparse_depth,  # noqa: E402
-                       write_depth_set, write_drone_set, write_flights)
+                       write_approach_set, write_depth_set, write_drone_set, write_flights)
 from .generate import mover, random_free_pose, random_lights, random_obstacles, random_partition, random_room, random_scene  # noqa: E402
 from .geometry import TELLO_HFOV_DEG, CameraConfig, invert, rpy_matrix, transform  # noqa: E402
 from .labels import CorridorLabel, TargetLabel, box_corners, corridor, target_box  # noqa: E402
@@ -37,6 +37,6 @@ __all__ = [
     "TargetLabel", "Trajectory", "World", "box", "box_corners", "build_mjcf", "chair", "corridor", "depth_to_png",
     "field_test_box", "fly", "invert", "make_flight", "mover", "pillar", "quadrotor", "random_free_pose",
     "random_lights", "random_obstacles", "random_partition", "random_room", "random_scene", "rpy_matrix", "shelf",
-    "sparse_depth", "table", "tall_object", "target_box", "transform", "valley", "wall", "write_depth_set",
+    "sparse_depth", "table", "tall_object", "target_box", "transform", "valley", "wall", "write_approach_set", "write_depth_set",
     "write_drone_set", "write_flights",
 ]

@@ -4,6 +4,8 @@ same bytes. They report progress through an optional ``progress(n)`` callback (t
 
 - :func:`write_depth_set`: RGB PNG + depth PNG (uint16 millimetres, 0 = no depth) per view, in splits whose
   scenes come from independent seed streams (adding training views never changes the test split).
+- :func:`write_approach_set`: the same pairs along SPEC §8's flights, looking down the flight path at the
+  scenario's obstacle from 0.2 m to the far end of the room (what the drone sees before it must stop).
 - :func:`write_flights`: flight sequences in the categories of SPEC §8 with per-frame corridor labels.
 - :func:`write_drone_set`: RGB, LiDAR points, sparse depth from the LiDAR, YOLO labels and target distances.
 
@@ -127,6 +129,92 @@ def write_depth_set(out: str | Path, *, splits: dict[str, int] | None = None, se
         log.info("depth set: %d views in %s", count, d)
     (out / "meta.json").write_text(json.dumps(meta, indent=2))
     return meta
+
+
+def write_approach_set(out: str | Path, *, count: int = 64, seed: int = 0, camera: CameraConfig | None = None,
+                       views_per_flight: int = 8, min_clearance: float = 0.2, progress: Progress = None) -> dict:
+    """RGB + metric depth pairs on the drone's forward path: views along :func:`make_flight` flights of every
+    category, mostly facing the scenario's obstacle, at distances from ``min_clearance`` to the room's end.
+
+    A random-pose set (:func:`write_depth_set`) rarely holds the view that matters for collision avoidance, a
+    box or wall filling the centre a metre ahead; this set is mostly that view. Flights come from
+    ``split_rng(seed, "approach")`` generators, never from integer seeds, so they never repeat the flights of
+    ``fly --sim`` (integer seeds) or ``eval flights`` and ``sim flights`` (integers drawn per category).
+    Each view jitters the flight's pose (±0.3 m across, ±0.1 m up, ±0.3 rad yaw, ±0.1 rad pitch) and, for
+    moving obstacles, the time. Layout: ``out/rgb/NNNNNN.png``, ``out/depth/NNNNNN.png`` (uint16 mm),
+    ``out/frames.jsonl`` and ``out/meta.json``, readable by ``find_rgbd_pairs``. Returns ``meta.json``'s contents."""
+    n = _check_count("count", count)
+    vpf = _check_count("views_per_flight", views_per_flight)
+    if vpf < 1:
+        raise InvalidInputError("views_per_flight: must be ≥ 1")
+    if not (isinstance(min_clearance, (int, float)) and math.isfinite(min_clearance) and min_clearance > 0):
+        raise InvalidInputError(f"min_clearance: must be a finite number > 0, got {min_clearance!r}")
+    camera = CameraConfig() if camera is None else camera
+    out = Path(out)
+    (out / "rgb").mkdir(parents=True, exist_ok=True)
+    (out / "depth").mkdir(parents=True, exist_ok=True)
+    rng = split_rng(seed, "approach")
+    meta = {"kind": "approach", "seed": int(seed), "count": n, "views_per_flight": vpf, "min_clearance": float(min_clearance),
+            "camera": _camera_dict(camera), "depth_png": "uint16 millimetres of z-depth, 0 = none"}
+    with open(out / "frames.jsonl", "w", encoding="utf-8") as index:
+        i = 0
+        while i < n:
+            category = CATEGORIES[int(rng.integers(len(CATEGORIES)))]
+            flight = make_flight(category, np.random.default_rng(rng.integers(2**63)))
+            discs = _static_discs(flight.scene)
+            walls = [ob.position[0] for ob in flight.scene.obstacles if ob.name == "partition"]
+            room = flight.scene.room
+            with World(flight.scene, camera) as world:
+                written = tries = 0
+                while written < min(vpf, n - i) and tries < 20 * vpf:
+                    tries += 1
+                    t = float(rng.uniform(0.0, flight.duration))
+                    pos, yaw = flight.trajectory.pose(t)
+                    pos = np.array(pos, float)
+                    if category in ("static", "walls_windows"):
+                        pos[0] = rng.uniform(pos[0], room.length - 0.6)  # up to and past the planned end
+                    pos[1] += rng.uniform(-0.3, 0.3)
+                    pos[2] = float(np.clip(pos[2] + rng.uniform(-0.1, 0.1), 0.25, room.height - 0.25))
+                    yaw = float(yaw + rng.uniform(-0.3, 0.3))
+                    if not (0.2 < pos[0] < room.length - 0.2 and abs(pos[1]) < room.width / 2 - 0.2):
+                        continue
+                    if any(math.hypot(pos[0] - x, pos[1] - y) < r + min_clearance for x, y, r in discs):
+                        continue
+                    if any(abs(pos[0] - x) < min_clearance + 0.1 for x in walls):
+                        continue
+                    world.set_time(t)
+                    world.set_ego(pos, yaw=yaw, pitch=float(rng.uniform(-0.1, 0.1)))
+                    frame = world.render()
+                    if not np.isfinite(frame.depth).any() or float(np.nanmin(frame.depth)) < min_clearance:
+                        continue  # inside or against a moving obstacle
+                    name = f"{i:06d}"
+                    _write_rgb(out / "rgb" / f"{name}.png", frame.rgb)
+                    _write_u16(out / "depth" / f"{name}.png", depth_to_png(frame.depth))
+                    index.write(json.dumps({"frame": name, "category": category, "t": round(t, 3),
+                                            "poses": frame.poses.to_dict()}) + "\n")
+                    i += 1
+                    written += 1
+                    if progress:
+                        progress(1)
+    (out / "meta.json").write_text(json.dumps(meta, indent=2))
+    log.info("approach set: %d views in %s", n, out)
+    return meta
+
+
+def _static_discs(scene: Scene) -> list[tuple[float, float, float]]:
+    """Footprints of the scene's static parts as (x, y, radius) discs (walls excluded: views stop short of
+    them by the room test and the rendered-depth test)."""
+    discs = []
+    for ob in scene.obstacles:
+        if ob.mocap:
+            continue
+        c, s = math.cos(ob.yaw), math.sin(ob.yaw)
+        for p in ob.parts:
+            if max(p.size[0], p.size[1]) > 2.0:  # a partition wall: its disc would cover the room
+                continue
+            discs.append((ob.position[0] + c * p.pos[0] - s * p.pos[1], ob.position[1] + s * p.pos[0] + c * p.pos[1],
+                          math.hypot(p.size[0], p.size[1]) / 2))
+    return discs
 
 
 # ------------------------------------------------------------------------------------------------ flights

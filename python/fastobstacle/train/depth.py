@@ -1,10 +1,13 @@
 """Trains the shipped depth model: a small U-Net-like encoder–decoder in the spirit of SPEC §3 (skip
 connections, DenseDepth's target encoding and loss), on the simulated depth set, exported to ONNX.
 
-    python -m fastobstacle.train.depth --data DIR --out python/fastobstacle/models/depth_default.onnx
+    python -m fastobstacle.train.depth --data DIR [DIR ...] --out python/fastobstacle/models/depth_default.onnx
 
-DIR holds the simulated depth set (``fastobstacle sim depth-set``): RGB PNGs and uint16 millimetre depth
-PNGs. What differs from the reference, and why: the encoder is a few depthwise-separable stages trained from
+Each DIR holds simulated RGB PNGs and uint16 millimetre depth PNGs (``fastobstacle sim depth`` for random
+views, ``fastobstacle sim approach`` for views down the flight path). Beside the ONNX file the PyTorch weights
+are saved as ``.pt``; ``--init`` starts from such a file (fine-tuning instead of training from scratch).
+
+What differs from the reference, and why: the encoder is a few depthwise-separable stages trained from
 scratch instead of an ImageNet DenseNet169 (no weights can be downloaded here, and the whole frame must run at
 ≥ 30 fps on two CPU cores); Adam at 1e-3 with cosine decay instead of 1e-4 for 40 epochs (minutes of CPU, not
 53 GPU hours). Target encoding, loss and augmentation are the reference's.
@@ -25,7 +28,7 @@ from ..depth_io import find_rgbd_pairs
 
 log = logging.getLogger(__name__)
 
-#: (height, width) the network takes; its output is half that, like DenseDepth's.
+#: (height, width) the network takes by default (``--input-size``); its output is half that, like DenseDepth's.
 INPUT_SIZE = (192, 256)
 MIN_DEPTH_CM, MAX_DEPTH_CM = 10.0, 1000.0
 
@@ -96,11 +99,11 @@ def to_target(depth_m: np.ndarray) -> np.ndarray:
     return (1000.0 / cm).astype(np.float32)
 
 
-def load_pairs(pairs: list[tuple[Path, Path]]) -> tuple[np.ndarray, np.ndarray]:
-    """RGB uint8 (N, H, W, 3) at INPUT_SIZE and depth metres (N, H/2, W/2)."""
+def load_pairs(pairs: list[tuple[Path, Path]], input_size: tuple[int, int] = INPUT_SIZE) -> tuple[np.ndarray, np.ndarray]:
+    """RGB uint8 (N, H, W, 3) at ``input_size`` and depth metres (N, H/2, W/2)."""
     import cv2
 
-    h, w = INPUT_SIZE
+    h, w = input_size
     rgbs, depths = [], []
     for rp, dp in pairs:
         bgr = cv2.imread(str(rp), cv2.IMREAD_COLOR)
@@ -134,8 +137,9 @@ def densedepth_loss(pred, target, valid):
     return l_ssim + edges + 0.1 * l1
 
 
-def train(data: Path, out: Path, *, epochs: int = 20, batch: int = 16, lr: float = 1e-3, seed: int = 0,
-          width: int = 16, val_fraction: float = 0.1, threads: int | None = None, checkpoint: bool = False) -> dict:
+def train(data: Path | list[Path], out: Path, *, epochs: int = 20, batch: int = 16, lr: float = 1e-3, seed: int = 0,
+          width: int = 16, val_fraction: float = 0.1, threads: int | None = None, checkpoint: bool = False,
+          init: Path | None = None, input_size: tuple[int, int] = INPUT_SIZE) -> dict:
     torch = _torch()
     from tqdm import tqdm
 
@@ -143,11 +147,16 @@ def train(data: Path, out: Path, *, epochs: int = 20, batch: int = 16, lr: float
     rng = np.random.default_rng(seed)
     if threads:
         torch.set_num_threads(threads)
-    pairs = find_rgbd_pairs(data)
+    folders = [Path(data)] if isinstance(data, (str, Path)) else [Path(d) for d in data]
+    data = ", ".join(str(d) for d in folders)
+    pairs = [p for d in folders for p in find_rgbd_pairs(d)]
     if not pairs:
         raise SystemExit(f"no rgb/depth PNG pairs under {data}")
     t_start = time.time()
-    rgb, depth = load_pairs(pairs)
+    input_size = (int(input_size[0]), int(input_size[1]))
+    if min(input_size) < 32:
+        raise SystemExit(f"input_size: the encoder needs at least 32×32, got {input_size}")
+    rgb, depth = load_pairs(pairs, input_size)
     order = rng.permutation(len(rgb))
     n_val = max(1, int(len(rgb) * val_fraction))
     val_idx, train_idx = order[:n_val], order[n_val:]
@@ -155,6 +164,8 @@ def train(data: Path, out: Path, *, epochs: int = 20, batch: int = 16, lr: float
     y_all = torch.from_numpy(np.where(np.isfinite(depth), to_target(np.nan_to_num(depth, nan=1.0)), np.nan))[:, None]
 
     model = build_model(width)
+    if init is not None:
+        model.load_state_dict(torch.load(init, map_location="cpu"))
     opt = torch.optim.Adam(model.parameters(), lr=lr)
     steps = epochs * math.ceil(len(train_idx) / batch)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps, pct_start=0.1)
@@ -187,27 +198,29 @@ def train(data: Path, out: Path, *, epochs: int = 20, batch: int = 16, lr: float
         print(f"epoch {epoch + 1}/{epochs}: train loss {history[-1]:.4f}")
         if checkpoint:
             # A usable model after every epoch: long CPU runs can be stopped and still leave one.
-            _save(model, out, data, pairs, train_idx, n_val, epoch + 1, batch, lr, seed, width, time.time() - t_start, history)
+            _save(model, out, data, pairs, train_idx, n_val, epoch + 1, batch, lr, seed, width, time.time() - t_start, history, init, input_size)
             model.train()
-    return _save(model, out, data, pairs, train_idx, n_val, epochs, batch, lr, seed, width, time.time() - t_start, history)
+    return _save(model, out, data, pairs, train_idx, n_val, epochs, batch, lr, seed, width, time.time() - t_start, history, init, input_size)
 
 
-def _save(model, out: Path, data, pairs, train_idx, n_val, epochs, batch, lr, seed, width, wall, history) -> dict:
+def _save(model, out: Path, data, pairs, train_idx, n_val, epochs, batch, lr, seed, width, wall, history, init=None,
+          input_size=INPUT_SIZE) -> dict:
     model.eval()
     out.parent.mkdir(parents=True, exist_ok=True)
-    export_onnx(model, out)
-    meta = {"input_size": list(INPUT_SIZE), "color": "rgb", "mean": [0.0, 0.0, 0.0], "std": [1.0, 1.0, 1.0],
+    export_onnx(model, out, input_size)
+    _torch().save(model.state_dict(), out.with_suffix(".pt"))
+    meta = {"input_size": list(input_size), "color": "rgb", "mean": [0.0, 0.0, 0.0], "std": [1.0, 1.0, 1.0],
             "output": "densedepth", "width": width, "parameters": int(sum(p.numel() for p in model.parameters())),
-            "train": {"data": str(data), "pairs": len(pairs), "train": int(len(train_idx)), "val": int(n_val),
+            "train": {"data": data, "init": None if init is None else str(init), "pairs": len(pairs), "train": int(len(train_idx)), "val": int(n_val),
                       "epochs": epochs, "batch": batch, "lr": lr, "seed": seed, "wall_s": round(wall, 1),
                       "loss": [round(v, 5) for v in history]}}
     out.with_suffix(".json").write_text(json.dumps(meta, indent=2) + "\n")
     return meta
 
 
-def export_onnx(model, out: Path) -> None:
+def export_onnx(model, out: Path, input_size: tuple[int, int] = INPUT_SIZE) -> None:
     torch = _torch()
-    h, w = INPUT_SIZE
+    h, w = input_size
     dummy = torch.zeros(1, 3, h, w)
     kwargs = dict(input_names=["image"], output_names=["depth"], opset_version=17)
     try:
@@ -218,7 +231,10 @@ def export_onnx(model, out: Path) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m fastobstacle.train.depth", description=__doc__.splitlines()[0])
-    ap.add_argument("--data", type=Path, required=True, help="simulated depth set folder")
+    ap.add_argument("--data", type=Path, nargs="+", required=True, help="folders of RGB + depth PNG pairs")
+    ap.add_argument("--input-size", type=int, nargs=2, metavar=("H", "W"), default=INPUT_SIZE,
+                    help="network input, height width (default: %(default)s)")
+    ap.add_argument("--init", type=Path, default=None, help="start from these PyTorch weights (.pt)")
     ap.add_argument("--out", type=Path, default=Path("python/fastobstacle/models/depth_default.onnx"))
     ap.add_argument("--epochs", type=int, default=20)
     ap.add_argument("--batch", type=int, default=16)
@@ -230,7 +246,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     meta = train(args.data, args.out, epochs=args.epochs, batch=args.batch, lr=args.lr, seed=args.seed,
-                 width=args.width, threads=args.threads, checkpoint=args.checkpoint)
+                 width=args.width, threads=args.threads, checkpoint=args.checkpoint, init=args.init,
+                 input_size=tuple(args.input_size))
     print(json.dumps(meta["train"], indent=2))
     return 0
 
