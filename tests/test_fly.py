@@ -150,6 +150,23 @@ def test_the_safety_policy_is_what_stops_the_drone(tmp_path):
     assert s["on/oracle/path"]["stopped"] == 4 and s["off/oracle/path"]["collisions"] == 4
 
 
+def test_the_shipped_depth_model_stops_the_drone_before_a_box_and_a_wall(tmp_path):
+    """The real perception — djitellopy's decoded H.264 frame → the shipped depth model → Algorithm 1 (``path``)
+    — on a box and a wall of the CLI's 20 scenarios, with and without the policy. Both stopped with 0.75 m or
+    more to spare in ``fly --sim --count 20 --both`` (README), so the test has margin for a slow machine."""
+    wanted = ("walls_windows-9", "static-44")
+    scs = [s for s in fl.scenarios(20, seed=0) if s.name in wanted]
+    cfg = fl.FlyConfig(perception="model", preset="path", max_time_s=12.0, settle_s=0.6, record_video=False)
+    with fl.SimSession(cfg) as session:
+        results = [session.run(sc, safety=on, out=tmp_path) for sc in scs for on in (True, False)]
+    for r in results:
+        if r.safety:
+            assert r.outcome == "stopped" and r.free_ahead_m > 0.1, r
+        else:
+            assert r.collided, r
+    assert all(r.frames_processed > 30 for r in results)   # the model judged the flight frame by frame
+
+
 # ------------------------------------------------------------------------------------------- reliability
 
 class Flight:

@@ -172,7 +172,7 @@ def _cmd_sim_approach(args: argparse.Namespace) -> int:
 
     with tqdm(total=args.count, desc="sim approach", unit="view") as bar:
         write_approach_set(args.out, count=args.count, seed=args.seed, camera=_sim_camera(args),
-                           views_per_flight=args.views_per_flight, progress=bar.update)
+                           views_per_flight=args.views_per_flight, categories=tuple(args.categories), progress=bar.update)
     print(f"wrote {args.count} RGB + depth pairs down simulated flight paths to {args.out}")
     return 0
 
@@ -228,6 +228,8 @@ def _add_sim(sub: argparse._SubParsersAction) -> None:
     common(a, "sim-approach")
     a.add_argument("--count", type=int, default=64, help="views (default: %(default)s)")
     a.add_argument("--views-per-flight", type=int, default=8, help="views per simulated flight (default: %(default)s)")
+    a.add_argument("--categories", nargs="+", choices=("static", "moving_hover", "moving_flying", "walls_windows"),
+                   default=["static", "moving_hover", "moving_flying", "walls_windows"], help="flight categories (default: all)")
     a.set_defaults(func=_cmd_sim_approach)
 
     f = simsub.add_parser("flights", help="flight sequences in SPEC §8's categories with per-frame labels")

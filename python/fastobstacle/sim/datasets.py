@@ -28,7 +28,7 @@ import numpy as np
 
 from .._core import InvalidInputError
 from ..projection import project_points
-from .generate import as_rng, mover, random_free_pose, random_lights, random_obstacles, random_room, random_scene
+from .generate import as_rng, footprint_discs, mover, random_free_pose, random_lights, random_obstacles, random_room, random_scene
 from .geometry import CameraConfig, apply
 from .labels import corridor, target_box
 from .lidar import Lidar, LidarConfig
@@ -132,7 +132,8 @@ def write_depth_set(out: str | Path, *, splits: dict[str, int] | None = None, se
 
 
 def write_approach_set(out: str | Path, *, count: int = 64, seed: int = 0, camera: CameraConfig | None = None,
-                       views_per_flight: int = 8, min_clearance: float = 0.2, progress: Progress = None) -> dict:
+                       views_per_flight: int = 8, min_clearance: float = 0.2, categories: tuple[str, ...] = CATEGORIES,
+                       progress: Progress = None) -> dict:
     """RGB + metric depth pairs on the drone's forward path: views along :func:`make_flight` flights of every
     category, mostly facing the scenario's obstacle, at distances from ``min_clearance`` to the room's end.
 
@@ -149,19 +150,24 @@ def write_approach_set(out: str | Path, *, count: int = 64, seed: int = 0, camer
         raise InvalidInputError("views_per_flight: must be ≥ 1")
     if not (isinstance(min_clearance, (int, float)) and math.isfinite(min_clearance) and min_clearance > 0):
         raise InvalidInputError(f"min_clearance: must be a finite number > 0, got {min_clearance!r}")
+    categories = tuple(categories)
+    if not categories or any(c not in CATEGORIES for c in categories):
+        raise InvalidInputError(f"categories: expected some of {CATEGORIES}, got {categories!r}")
     camera = CameraConfig() if camera is None else camera
     out = Path(out)
     (out / "rgb").mkdir(parents=True, exist_ok=True)
     (out / "depth").mkdir(parents=True, exist_ok=True)
     rng = split_rng(seed, "approach")
     meta = {"kind": "approach", "seed": int(seed), "count": n, "views_per_flight": vpf, "min_clearance": float(min_clearance),
+            "categories": list(categories),
             "camera": _camera_dict(camera), "depth_png": "uint16 millimetres of z-depth, 0 = none"}
     with open(out / "frames.jsonl", "w", encoding="utf-8") as index:
         i = 0
         while i < n:
-            category = CATEGORIES[int(rng.integers(len(CATEGORIES)))]
+            category = categories[int(rng.integers(len(categories)))]
             flight = make_flight(category, np.random.default_rng(rng.integers(2**63)))
-            discs = _static_discs(flight.scene)
+            # Partition walls are left to the wall test below and the rendered-depth test.
+            discs = footprint_discs(flight.scene, max_part_size=2.0)
             walls = [ob.position[0] for ob in flight.scene.obstacles if ob.name == "partition"]
             room = flight.scene.room
             with World(flight.scene, camera) as world:
@@ -199,22 +205,6 @@ def write_approach_set(out: str | Path, *, count: int = 64, seed: int = 0, camer
     (out / "meta.json").write_text(json.dumps(meta, indent=2))
     log.info("approach set: %d views in %s", n, out)
     return meta
-
-
-def _static_discs(scene: Scene) -> list[tuple[float, float, float]]:
-    """Footprints of the scene's static parts as (x, y, radius) discs (walls excluded: views stop short of
-    them by the room test and the rendered-depth test)."""
-    discs = []
-    for ob in scene.obstacles:
-        if ob.mocap:
-            continue
-        c, s = math.cos(ob.yaw), math.sin(ob.yaw)
-        for p in ob.parts:
-            if max(p.size[0], p.size[1]) > 2.0:  # a partition wall: its disc would cover the room
-                continue
-            discs.append((ob.position[0] + c * p.pos[0] - s * p.pos[1], ob.position[1] + s * p.pos[0] + c * p.pos[1],
-                          math.hypot(p.size[0], p.size[1]) / 2))
-    return discs
 
 
 # ------------------------------------------------------------------------------------------------ flights

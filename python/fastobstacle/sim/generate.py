@@ -127,20 +127,29 @@ def random_scene(seed: int | np.random.Generator, *, n_obstacles: tuple[int, int
                  seed=int(rng.integers(2**31)), ambient=float(rng.uniform(0.15, 0.4)))
 
 
-def random_free_pose(rng: np.random.Generator, scene: Scene, *, margin: float = 0.35, z: tuple[float, float] = (0.5, 1.6),
-                     tries: int = 200) -> tuple[np.ndarray, float]:
-    """A camera position inside the room at least ``margin`` metres from every obstacle's footprint, and a
-    yaw. Footprints are judged by the obstacle's parts' bounding discs."""
-    room = scene.room
+def footprint_discs(scene: Scene, *, max_part_size: float = math.inf) -> list[tuple[float, float, float]]:
+    """The static obstacles' parts as ``(x, y, radius)`` bounding discs on the floor plan; parts longer than
+    ``max_part_size`` in plan (a partition wall, whose disc would cover the room) are left out."""
     discs = []
     for ob in scene.obstacles:
         if ob.mocap:
             continue
         c, s = math.cos(ob.yaw), math.sin(ob.yaw)
         for p in ob.parts:
+            if max(p.size[0], p.size[1]) > max_part_size:
+                continue
             px = ob.position[0] + c * p.pos[0] - s * p.pos[1]
             py = ob.position[1] + s * p.pos[0] + c * p.pos[1]
             discs.append((px, py, math.hypot(p.size[0], p.size[1]) / 2))
+    return discs
+
+
+def random_free_pose(rng: np.random.Generator, scene: Scene, *, margin: float = 0.35, z: tuple[float, float] = (0.5, 1.6),
+                     tries: int = 200) -> tuple[np.ndarray, float]:
+    """A camera position inside the room at least ``margin`` metres from every obstacle's footprint, and a
+    yaw. Footprints are judged by the obstacle's parts' bounding discs."""
+    room = scene.room
+    discs = footprint_discs(scene)
     for _ in range(tries):
         x = float(rng.uniform(margin, room.length - margin))
         y = float(rng.uniform(-room.width / 2 + margin, room.width / 2 - margin))

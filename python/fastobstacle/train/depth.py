@@ -117,9 +117,9 @@ def load_pairs(pairs: list[tuple[Path, Path]], input_size: tuple[int, int] = INP
     return np.stack(rgbs), np.stack(depths)
 
 
-def densedepth_loss(pred, target, valid):
-    """1.0 · clip((1 − SSIM) / 2, 0, 1) + 1.0 · mean|∇ŷ − ∇y| + 0.1 · mean|ŷ − y| (SPEC §3), SSIM with
-    max_val 100 over 7×7 windows; invalid pixels take the prediction's value so they add no error."""
+def densedepth_loss(pred, target, valid, l1_weight: float = 0.1):
+    """1.0 · clip((1 − SSIM) / 2, 0, 1) + 1.0 · mean|∇ŷ − ∇y| + ``l1_weight`` · mean|ŷ − y| (SPEC §3: 0.1), SSIM
+    with max_val 100 over 7×7 windows; invalid pixels take the prediction's value so they add no error."""
     torch = _torch()
     f = torch.nn.functional
     target = torch.where(valid, target, pred.detach())
@@ -134,12 +134,12 @@ def densedepth_loss(pred, target, valid):
     cov = f.avg_pool2d(pred * target, 7, 1, 3) - mu_p * mu_t
     ssim = ((2 * mu_p * mu_t + c1) * (2 * cov + c2)) / ((mu_p**2 + mu_t**2 + c1) * (var_p + var_t + c2))
     l_ssim = torch.clamp((1 - ssim.mean()) / 2, 0, 1)
-    return l_ssim + edges + 0.1 * l1
+    return l_ssim + edges + l1_weight * l1
 
 
 def train(data: Path | list[Path], out: Path, *, epochs: int = 20, batch: int = 16, lr: float = 1e-3, seed: int = 0,
           width: int = 16, val_fraction: float = 0.1, threads: int | None = None, checkpoint: bool = False,
-          init: Path | None = None, input_size: tuple[int, int] = INPUT_SIZE) -> dict:
+          init: Path | None = None, input_size: tuple[int, int] = INPUT_SIZE, l1_weight: float = 0.1) -> dict:
     torch = _torch()
     from tqdm import tqdm
 
@@ -186,7 +186,7 @@ def train(data: Path | list[Path], out: Path, *, epochs: int = 20, batch: int = 
                 x = x[:, torch.from_numpy(rng.permutation(3))]
             valid = torch.isfinite(y)
             pred = model(x)
-            loss = densedepth_loss(pred, torch.nan_to_num(y, nan=1.0), valid)
+            loss = densedepth_loss(pred, torch.nan_to_num(y, nan=1.0), valid, l1_weight)
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -198,20 +198,20 @@ def train(data: Path | list[Path], out: Path, *, epochs: int = 20, batch: int = 
         print(f"epoch {epoch + 1}/{epochs}: train loss {history[-1]:.4f}")
         if checkpoint:
             # A usable model after every epoch: long CPU runs can be stopped and still leave one.
-            _save(model, out, data, pairs, train_idx, n_val, epoch + 1, batch, lr, seed, width, time.time() - t_start, history, init, input_size)
+            _save(model, out, data, pairs, train_idx, n_val, epoch + 1, batch, lr, seed, width, time.time() - t_start, history, init, input_size, l1_weight)
             model.train()
-    return _save(model, out, data, pairs, train_idx, n_val, epochs, batch, lr, seed, width, time.time() - t_start, history, init, input_size)
+    return _save(model, out, data, pairs, train_idx, n_val, epochs, batch, lr, seed, width, time.time() - t_start, history, init, input_size, l1_weight)
 
 
 def _save(model, out: Path, data, pairs, train_idx, n_val, epochs, batch, lr, seed, width, wall, history, init=None,
-          input_size=INPUT_SIZE) -> dict:
+          input_size=INPUT_SIZE, l1_weight=0.1) -> dict:
     model.eval()
     out.parent.mkdir(parents=True, exist_ok=True)
     export_onnx(model, out, input_size)
     _torch().save(model.state_dict(), out.with_suffix(".pt"))
     meta = {"input_size": list(input_size), "color": "rgb", "mean": [0.0, 0.0, 0.0], "std": [1.0, 1.0, 1.0],
             "output": "densedepth", "width": width, "parameters": int(sum(p.numel() for p in model.parameters())),
-            "train": {"data": data, "init": None if init is None else str(init), "pairs": len(pairs), "train": int(len(train_idx)), "val": int(n_val),
+            "train": {"data": data, "init": None if init is None else str(init), "l1_weight": l1_weight, "pairs": len(pairs), "train": int(len(train_idx)), "val": int(n_val),
                       "epochs": epochs, "batch": batch, "lr": lr, "seed": seed, "wall_s": round(wall, 1),
                       "loss": [round(v, 5) for v in history]}}
     out.with_suffix(".json").write_text(json.dumps(meta, indent=2) + "\n")
@@ -234,6 +234,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--data", type=Path, nargs="+", required=True, help="folders of RGB + depth PNG pairs")
     ap.add_argument("--input-size", type=int, nargs=2, metavar=("H", "W"), default=INPUT_SIZE,
                     help="network input, height width (default: %(default)s)")
+    ap.add_argument("--l1-weight", type=float, default=0.1,
+                    help="weight of the depth term of the loss (default: the reference's %(default)s)")
     ap.add_argument("--init", type=Path, default=None, help="start from these PyTorch weights (.pt)")
     ap.add_argument("--out", type=Path, default=Path("python/fastobstacle/models/depth_default.onnx"))
     ap.add_argument("--epochs", type=int, default=20)
@@ -247,7 +249,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     meta = train(args.data, args.out, epochs=args.epochs, batch=args.batch, lr=args.lr, seed=args.seed,
                  width=args.width, threads=args.threads, checkpoint=args.checkpoint, init=args.init,
-                 input_size=tuple(args.input_size))
+                 input_size=tuple(args.input_size), l1_weight=args.l1_weight)
     print(json.dumps(meta["train"], indent=2))
     return 0
 
