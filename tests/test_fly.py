@@ -110,9 +110,9 @@ def test_path_preset_flags_a_box_on_the_floor_at_the_stop_distance():
 # ------------------------------------------------------------------------------------------- closed loop
 
 def test_the_safety_policy_is_what_stops_the_drone(tmp_path):
-    """The same scenarios flown with the policy and without it, through the real protocol: two walls and two
-    boxes standing on the floor. The oracle perception (true depth → Algorithm 1 with the ``path`` preset)
-    keeps the test about the control path; ``fastobstacle fly --sim`` reports the model's runs (README,
+    """The same scenarios flown with the policy and without it, through the real protocol: two walls, a box
+    and a 120 cm object standing on the floor. The oracle perception (true depth → Algorithm 1 with the
+    ``path`` preset) keeps the test about the control path; ``fastobstacle fly --sim`` reports the model's runs (README,
     "Flying")."""
     # Of the CLI's 20 scenarios (as in the README), the walls and boxes nearest the start (short runs).
     wanted = ("walls_windows-9", "static-30", "walls_windows-43", "static-44")
