@@ -10,7 +10,8 @@ are saved as ``.pt``; ``--init`` starts from such a file (fine-tuning instead of
 What differs from the reference, and why: the encoder is a few depthwise-separable stages trained from
 scratch instead of an ImageNet DenseNet169 (no weights can be downloaded here, and the whole frame must run at
 ≥ 30 fps on two CPU cores); Adam at 1e-3 with cosine decay instead of 1e-4 for 40 epochs (minutes of CPU, not
-53 GPU hours). Target encoding, loss and augmentation are the reference's.
+53 GPU hours). Target encoding and augmentation are the reference's, and so is the loss by default;
+``--l1-weight`` raises its depth term (the shipped model's last stage used 1.0: docs/MODEL_CARD_depth.md).
 """
 
 from __future__ import annotations
