@@ -59,3 +59,27 @@ def test_a_small_real_run_gives_tables_beside_the_paper():
     assert "paper (SPEC §8)" in text and "oracle-center" in text
     with pytest.raises(InvalidInputError, match="modes"):
         ef.evaluate_flights(plan, modes=("lidar-center",))
+
+
+def test_forward_speed_is_the_trajectorys_along_its_heading():
+    from fastobstacle.sim.datasets import Trajectory
+
+    # 2 m along +x in 4 s, then 1.5 m along +y in 3 s while facing +y (yaw π/2): 0.5 m/s forward both times.
+    tr = Trajectory(times=(0.0, 4.0, 4.001, 7.0), positions=((0, 0, 1), (2, 0, 1), (2, 0, 1), (2, 1.5, 1)),
+                    yaws=(0.0, 0.0, np.pi / 2, np.pi / 2))
+    assert ef._forward_speed(tr, 1.0) == pytest.approx(0.5)
+    assert ef._forward_speed(tr, 5.5) == pytest.approx(0.5, rel=1e-3)   # 1.5 m in 2.999 s
+    assert ef._forward_speed(tr, 9.0) == pytest.approx(0.0)   # held after the end
+
+
+def test_the_motion_mode_flags_at_least_what_the_model_flags():
+    """``model+motion-path`` is ``model-path`` OR the motion cue, frame by frame: on the same flights, a flight
+    the model alone flags is flagged with the cue too."""
+    plan = [p for p in ef.flight_plan() if p[0] == "static"][:2]
+    res = ef.evaluate_flights(plan, modes=("model-path", "model+motion-path"), fps=10.0, threads=1)
+    by = {(v["index"], v["mode"]): v for v in res["verdicts"]}
+    for _, index, _ in plan:
+        alone, fused = by[(index, "model-path")], by[(index, "model+motion-path")]
+        assert fused["frames"] == alone["frames"]
+        assert (fused["detected_events"] > 0) >= (alone["detected_events"] > 0)
+    assert "model+motion-path" in ef.DEFAULT_MODES

@@ -9,6 +9,7 @@ import json
 import math
 import threading
 import time
+from dataclasses import replace
 
 import cv2
 import numpy as np
@@ -152,19 +153,39 @@ def test_the_safety_policy_is_what_stops_the_drone(tmp_path):
 
 def test_the_shipped_depth_model_stops_the_drone_before_a_box_and_a_wall(tmp_path):
     """The real perception — djitellopy's decoded H.264 frame → the shipped depth model → Algorithm 1 (``path``)
-    — on a box and a wall of the CLI's 20 scenarios, with and without the policy. Both stopped with 0.75 m or
-    more to spare in ``fly --sim --count 20 --both`` (README), so the test has margin for a slow machine."""
+    beside the motion-parallax cue — on a box and a wall of the CLI's 20 scenarios, with and without the policy.
+    Both stopped with 0.75 m or more to spare in ``fly --sim --count 20 --both`` (README), so the test has
+    margin for a slow machine."""
     wanted = ("walls_windows-9", "static-44")
     scs = [s for s in fl.scenarios(20, seed=0) if s.name in wanted]
     cfg = fl.FlyConfig(perception="model", preset="path", max_time_s=12.0, settle_s=0.6, record_video=False)
+    assert cfg.motion_cue   # the default
     with fl.SimSession(cfg) as session:
         results = [session.run(sc, safety=on, out=tmp_path) for sc in scs for on in (True, False)]
     for r in results:
+        assert r.motion_cue
         if r.safety:
             assert r.outcome == "stopped" and r.free_ahead_m > 0.1, r
         else:
             assert r.collided, r
     assert all(r.frames_processed > 30 for r in results)   # the model judged the flight frame by frame
+
+
+def test_the_motion_cue_stops_the_drone_before_the_table_the_depth_model_misses(tmp_path):
+    """``static-14``, a table with thin legs that the depth model never sees nearer than 1.5 m: with the depth
+    model alone the drone flies into it even with the policy on; with the motion cue beside it, it stops
+    (0.22 m to spare in the 20-scenario series); without the policy it collides either way."""
+    sc = next(s for s in fl.scenarios(20, seed=0) if s.name == "static-14")
+    cfg = fl.FlyConfig(perception="model", preset="path", max_time_s=14.0, settle_s=0.6, record_video=False)
+    with fl.SimSession(cfg) as session:
+        alone = session.run(sc, safety=True, config=replace(cfg, motion_cue=False), out=tmp_path)
+        fused = session.run(sc, safety=True, out=tmp_path)
+        off = session.run(sc, safety=False, out=tmp_path)
+    assert alone.collided and not alone.motion_cue, alone
+    assert fused.outcome == "stopped" and fused.motion_cue and fused.free_ahead_m > 0.02, fused
+    assert off.collided, off
+    jsonl = [json.loads(line) for line in (tmp_path / f"{sc.name}-on-model+motion-path.jsonl").read_text().splitlines()]
+    assert any(rec.get("type") == "frame" and rec["confirmed"] for rec in jsonl)
 
 
 # ------------------------------------------------------------------------------------------- reliability

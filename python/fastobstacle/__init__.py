@@ -10,6 +10,9 @@ Quick tour::
     result.obstacle, result.roi_fraction, result.timings_ms
     image = result.plot(depth)          # BGR picture: depth in JET | obstacle map with the ROI
 
+    cue = fo.MotionParallax()           # what the drone's own forward motion shows near in its path
+    cue.update(rgb, speed_mps=0.6).obstacle   # per video frame, with the forward speed (Tello state vgx)
+
     labels = fo.dbscan_grid(grid, eps=5, min_samples=10, coord_scale=(2, 2))  # == sklearn's DBSCAN
 
     fo.darknet.to_onnx("yolov3-tiny.cfg", "yolov3-tiny.weights", "yolov3-tiny.onnx", names="coco.names")
@@ -41,6 +44,7 @@ from . import drones
 from .drones import DroneConfig, DroneFinder
 from .inpaint import inpaint_telea
 from .obstacle import ClusterStats, ObstacleConfig, ObstacleDetector, ObstacleResult
+from .parallax import MotionParallax, ParallaxConfig, ParallaxResult, parallax_points
 from .projection import Projection, project_points, project_points_numpy
 from .roi import Roi, roi_fraction
 
@@ -61,9 +65,12 @@ __all__ = [
     "FastObstacleError",
     "InternalError",
     "InvalidInputError",
+    "MotionParallax",
     "ObstacleConfig",
     "ObstacleDetector",
     "ObstacleResult",
+    "ParallaxConfig",
+    "ParallaxResult",
     "Pinhole",
     "Projection",
     "Roi",
@@ -79,6 +86,7 @@ __all__ = [
     "kitti_P_offset",
     "near_samples_mask",
     "nearest_fill",
+    "parallax_points",
     "project_points",
     "project_points_numpy",
     "rgbd",

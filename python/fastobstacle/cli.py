@@ -426,7 +426,8 @@ def _cmd_fly(args: argparse.Namespace) -> int:
             print(f"fly --tello: {why}; flying headless (take-off, forward rc {args.forward} for {args.duration} s "
                   "under the safety policy, land; Ctrl-C lands)")
         res = fl.fly_tello(out=args.out, preset=args.preset, stop_distance=args.stop_distance, safety=safety,
-                           headless=headless, forward=args.forward, duration_s=args.duration, threads=args.threads)
+                           headless=headless, forward=args.forward, duration_s=args.duration, threads=args.threads,
+                           motion_cue=not args.no_motion_cue)
         print(json.dumps(res, indent=1, default=str))
         return 0
     if args.soak:
@@ -445,7 +446,7 @@ def _cmd_fly(args: argparse.Namespace) -> int:
             args.json.write_text(json.dumps(res, indent=1))
         return 0
     cfg = fl.FlyConfig(speed=args.speed, perception=args.perception, preset=args.preset, stop_distance=args.stop_distance,
-                       safety=safety, threads=args.threads, record_video=not args.no_video)
+                       safety=safety, threads=args.threads, record_video=not args.no_video, motion_cue=not args.no_motion_cue)
     if args.scenario in ("static", "walls_windows", "any"):
         kinds = ("static", "walls_windows") if args.scenario == "any" else (args.scenario,)
         scs = fl.scenarios(args.count, seed=args.seed, kinds=kinds, glass=args.glass)
@@ -473,7 +474,7 @@ def _cmd_fly(args: argparse.Namespace) -> int:
               f"{cs:>9} {ca:>10} {r.latency_mean_ms:>10.1f}")
     print(json.dumps(summary, indent=1))
     args.out.mkdir(parents=True, exist_ok=True)
-    report = {"config": {"speed": cfg.speed, "perception": cfg.perception, "preset": cfg.preset,
+    report = {"config": {"speed": cfg.speed, "perception": cfg.perception, "motion_cue": cfg.motion_cue, "preset": cfg.preset,
                          "stop_distance": cfg.stop_distance, "on_obstacle": args.on_obstacle},
               "summary": summary, "runs": [r.to_dict() for r in results]}
     (args.out / "fly-summary.json").write_text(json.dumps(report, indent=1))
@@ -610,6 +611,8 @@ def build_parser() -> argparse.ArgumentParser:
     fy.add_argument("--both", action="store_true", help="--sim: fly every scenario with and without the policy")
     fy.add_argument("--perception", choices=("model", "oracle"), default="model",
                     help="model: RGB -> depth model -> Algorithm 1 (default); oracle: the simulator's true depth -> Algorithm 1")
+    fy.add_argument("--no-motion-cue", action="store_true",
+                    help="model perception: the depth model alone, without the motion-parallax cue beside it")
     fy.add_argument("--preset", choices=("reference", "metric", "center", "path"), default="path",
                     help="Algorithm 1 parameters (README, \"Flying\"; default: %(default)s)")
     fy.add_argument("--stop-distance", type=float, default=1.5, help="metric presets: metres (default: %(default)s)")

@@ -12,9 +12,11 @@ run of ground-truth frames) was flagged — a detection event overlapping it, gi
 and nothing was falsely flagged (a detection event overlapping no ground-truth run, with the same slack). A
 flight with a missed collision is a false negative (FN), else one with a false event a false positive (FP).
 
-Modes: ``model-<preset>`` = RGB → the shipped depth model → Algorithm 1 with that preset (the real
-pipeline's perception); ``oracle-<preset>`` = the renderer's true depth → Algorithm 1 (what perfect depth
-would give: an upper bound for the algorithm, not a result of the model).
+Modes: ``model-<preset>`` = RGB → the shipped depth model → Algorithm 1 with that preset;
+``model+motion-<preset>`` = that, or the motion-parallax cue (:mod:`fastobstacle.parallax`, fed the
+trajectory's forward speed) — the flying default's perception (``fastobstacle.fly.fused_perception``);
+``oracle-<preset>`` = the renderer's true depth → Algorithm 1 (what perfect depth would give: an upper bound
+for the algorithm, not a result of the model).
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ import numpy as np
 from ._core import InvalidInputError
 from .fly import obstacle_config
 from .obstacle import ObstacleDetector
+from .parallax import MotionParallax, ParallaxConfig
 from .pipeline import debounce_events
 
 log = logging.getLogger(__name__)
@@ -38,7 +41,9 @@ log = logging.getLogger(__name__)
 COUNTS = {"static": 24, "walls_windows": 10, "moving_hover": 54, "moving_flying": 24}
 #: The paper's result (SPEC §8).
 PAPER = {"flights": 112, "correct": 96, "fp": 1, "fn": 15}
-DEFAULT_MODES = ("model-reference", "model-center", "model-path", "oracle-reference", "oracle-center", "oracle-path")
+DEFAULT_MODES = ("model-reference", "model-center", "model-path", "model+motion-path", "oracle-reference", "oracle-center",
+                 "oracle-path")
+SOURCES = ("model", "model+motion", "oracle")
 
 
 @dataclass(frozen=True)
@@ -115,13 +120,14 @@ def evaluate_flights(plan: list[tuple[str, int, int]], *, modes: tuple[str, ...]
 
     for m in modes:
         src, _, preset = m.partition("-")
-        if src not in ("model", "oracle"):
-            raise InvalidInputError(f"modes: {m!r} must start with 'model-' or 'oracle-'")
+        if src not in SOURCES:
+            raise InvalidInputError(f"modes: {m!r} must start with 'model-', 'model+motion-' or 'oracle-'")
         obstacle_config(preset)   # names the preset if it is wrong
     if not (math.isfinite(fps) and fps > 0):
         raise InvalidInputError(f"fps: must be a finite number > 0, got {fps!r}")
     camera = sim.CameraConfig(width, height)
-    model = DepthModel.default(threads=threads) if any(m.startswith("model-") for m in modes) else None
+    model = DepthModel.default(threads=threads) if any(m.startswith("model") for m in modes) else None
+    motion = any(m.startswith("model+motion-") for m in modes)
     dets = {m: ObstacleDetector(obstacle_config(m.partition("-")[2], stop_distance=stop_distance)) for m in modes}
     verdicts: list[FlightVerdict] = []
     t_render = t_model = t_alg = 0.0
@@ -129,6 +135,7 @@ def evaluate_flights(plan: list[tuple[str, int, int]], *, modes: tuple[str, ...]
     t0 = time.perf_counter()
     for category, index, fseed in plan:
         flight = sim.make_flight(category, fseed, clearance=corridor_distance)
+        parallax = MotionParallax(ParallaxConfig(stop_distance=stop_distance), camera=camera.pinhole()) if motion else None
         times, gt = [], []
         raw: dict[str, list[bool]] = {m: [] for m in modes}
         a = time.perf_counter()
@@ -146,8 +153,10 @@ def evaluate_flights(plan: list[tuple[str, int, int]], *, modes: tuple[str, ...]
             depth_true = np.where(np.isfinite(frame.depth), frame.depth, 60.0).astype(np.float32)
             if depth_true.shape != (240, 320):
                 depth_true = _resize(depth_true)
+            moving = parallax.update(frame.rgb, speed_mps=_forward_speed(flight.trajectory, t), t=t).obstacle if parallax else False
             for m, det in dets.items():
-                raw[m].append(det.detect(depth_model if m.startswith("model-") else depth_true).obstacle)
+                hit = det.detect(depth_true if m.startswith("oracle-") else depth_model).obstacle
+                raw[m].append(hit or (moving and m.startswith("model+motion-")))
             a = time.perf_counter()
             t_alg += a - c
             n_frames += 1
@@ -165,6 +174,15 @@ def evaluate_flights(plan: list[tuple[str, int, int]], *, modes: tuple[str, ...]
             "timing_s": {"wall": round(wall, 1), "render_and_labels": round(t_render, 1), "depth_model": round(t_model, 1),
                          "algorithm1_all_modes": round(t_alg, 1), "per_frame_ms": round(1e3 * wall / max(n_frames, 1), 2)},
             "verdicts": [v.__dict__ for v in verdicts]}
+
+
+def _forward_speed(trajectory, t: float, dt: float = 0.05) -> float:
+    """The ego drone's speed along its heading at ``t`` (m/s), what its state's ``vgx`` would say."""
+    (p0, _), (p1, _) = trajectory.pose(max(t - dt, 0.0)), trajectory.pose(t + dt)
+    _, yaw = trajectory.pose(t)
+    span = (t + dt) - max(t - dt, 0.0)
+    v = (np.asarray(p1) - np.asarray(p0)) / span
+    return float(v[0] * math.cos(yaw) + v[1] * math.sin(yaw))
 
 
 def _resize(d: np.ndarray) -> np.ndarray:

@@ -2,8 +2,9 @@
 real Tello.
 
 The loop (``fastobstacle.pipeline``): frames from djitellopy through :class:`~fastobstacle.tello.TelloLink`
-→ perception (RGB → depth model → Algorithm 1, or the simulator's true depth → Algorithm 1 as an *oracle*) →
-debouncer (0.5 s) → safety policy → ``rc`` commands back through the link.
+→ perception (RGB → depth model → Algorithm 1, beside the motion-parallax cue of :mod:`fastobstacle.parallax`
+fed the state's forward speed — :func:`fused_perception`, the default; or the simulator's true depth →
+Algorithm 1 as an *oracle*) → debouncer (0.5 s) → safety policy → ``rc`` commands back through the link.
 
 In the simulator (:func:`fly_sim`), FakeTello speaks the real SDK over UDP on 127.0.0.1 to the real
 djitellopy; its ``render`` hook draws the MuJoCo world at the simulated drone's pose and its ``collides`` hook
@@ -82,6 +83,40 @@ def monocular_perception(detector: Any):
     def perceive(frame: np.ndarray):
         r = detector.detect(frame, color="rgb")
         return r.is_obstacle, r.obstacle.roi_fraction, r
+    return perceive
+
+
+@dataclass(frozen=True)
+class FusedDetail:
+    """What :func:`fused_perception` saw in one frame: the depth model's verdict and the motion cue's."""
+
+    monocular: Any
+    parallax: Any
+
+    @property
+    def obstacle(self) -> bool:
+        return bool(self.monocular.is_obstacle or self.parallax.obstacle)
+
+
+def forward_speed(link: Any) -> float:
+    """The drone's forward speed (m/s) from its last state packet: ``vgx`` is in dm/s."""
+    try:
+        return float(link.state().get("vgx", 0)) / 10.0
+    except (TypeError, ValueError):
+        return 0.0
+
+
+def fused_perception(detector: Any, parallax: Any, speed: Any):
+    """``perceive(frame)``: the depth model → Algorithm 1, *or* the motion-parallax cue
+    (:class:`fastobstacle.parallax.MotionParallax`, fed ``speed()`` in m/s) — an obstacle when either sees one.
+    The depth model misses thin and oddly textured obstacles; the motion cue is blind while hovering and on
+    textureless walls: each covers the other's gap (README, "Flying"). RGB frame →
+    ``(obstacle, roi_fraction, FusedDetail)``; ``roi_fraction`` stays the depth model's."""
+    def perceive(frame: np.ndarray):
+        r = detector.detect(frame, color="rgb")
+        p = parallax.update(frame, speed_mps=speed())
+        d = FusedDetail(r, p)
+        return d.obstacle, r.obstacle.roi_fraction, d
     return perceive
 
 
@@ -307,6 +342,11 @@ class FlightRecorder:
             gr, gc = self.config.grid_shape
             colour = (0, 0, 255) if rec.raw_obstacle else (0, 200, 0)
             cv2.rectangle(bgr, (int(c0 * w / gc), int(r0 * h / gr)), (int(c1 * w / gc) - 1, int(r1 * h / gr) - 1), colour, 2)
+        par = getattr(detail, "parallax", None)
+        if par is not None and par.count:
+            # The motion cue's points in the drone's path, nearer than the stop distance.
+            for u, v in par.pixels[par.in_path]:
+                cv2.circle(bgr, (int(round(u)), int(round(v))), 3, (0, 0, 255), -1, cv2.LINE_AA)
         text = f"{'OBSTACLE' if rec.confirmed else 'clear'}  roi {rec.roi_fraction:.2f}  {rec.latency_ms:.0f} ms  {self.state}"
         cv2.putText(bgr, text, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 3, cv2.LINE_AA)
         cv2.putText(bgr, text, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 255), 1, cv2.LINE_AA)
@@ -365,6 +405,9 @@ class FlyConfig:
     body_radius: float = 0.15
     #: onnxruntime threads of the depth model.
     threads: int = 1
+    #: ``model`` perception also runs the motion-parallax cue (:mod:`fastobstacle.parallax`) and flags what
+    #: either sees; ``False`` is the depth model alone.
+    motion_cue: bool = True
     record_video: bool = True
 
     def __post_init__(self) -> None:
@@ -413,6 +456,8 @@ class RunResult:
     frames_processed: int
     frames_dropped: int
     collision_with: str | None = None
+    #: ``model`` perception with the motion-parallax cue beside the depth model.
+    motion_cue: bool = False
     files: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict:
@@ -466,10 +511,16 @@ class SimSession:
             return oracle
         from .depth_model import DepthModel
         from .monocular import MonocularObstacleDetector
+        from .parallax import MotionParallax, ParallaxConfig
 
         if self._detector is None or self._detector.obstacles.config != obstacle_cfg:
             self._detector = MonocularObstacleDetector(DepthModel.default(threads=config.threads), obstacle_cfg)
-        return monocular_perception(self._detector)
+        if not config.motion_cue:
+            return monocular_perception(self._detector)
+        # A fresh cue per run: its frame history must not span two scenes.
+        parallax = MotionParallax(ParallaxConfig(stop_distance=config.stop_distance), camera=self.camera.pinhole())
+        link = self.link
+        return fused_perception(self._detector, parallax, lambda: forward_speed(link))
 
     def run(self, scenario: Scenario, *, safety: bool = True, config: FlyConfig | None = None,
             out: Path | None = None) -> RunResult:
@@ -484,7 +535,8 @@ class SimSession:
         while self.hooks.frames < f0 + 6 and time.monotonic() < deadline:
             time.sleep(0.02)
         time.sleep(0.15)
-        name = f"{scenario.name}-{'on' if safety else 'off'}-{cfg.perception}-{cfg.preset}"
+        motion = cfg.motion_cue and cfg.perception == "model"
+        name = f"{scenario.name}-{'on' if safety else 'off'}-{cfg.perception}{'+motion' if motion else ''}-{cfg.preset}"
         rec = FlightRecorder(out, name, fps=cfg.fps, config=ocfg, video=cfg.record_video) if out is not None else None
         safety_cfg = replace(cfg.safety, enabled=safety)
         controller = TelloController(self.link)
@@ -550,7 +602,7 @@ class SimSession:
             latency_mean_ms=round(float(np.nanmean(lat)), 2), latency_p95_ms=round(float(np.nanpercentile(lat, 95)), 2),
             perception_ms_mean=round(float(np.nanmean(per)), 2), frames_captured=stats.frames_captured,
             frames_processed=stats.frames_processed, frames_dropped=stats.frames_dropped,
-            collision_with=self.hooks.nearest_category(end_pos) if outcome == "collision" else None)
+            collision_with=self.hooks.nearest_category(end_pos) if outcome == "collision" else None, motion_cue=motion)
         if rec is not None:
             rec.record({"type": "summary", **res.to_dict()})
             rec.close()
@@ -673,13 +725,14 @@ class KeyPilot:
 
 def fly_tello(*, out: Path, preset: str = "path", stop_distance: float = 1.5, safety: SafetyConfig = SafetyConfig(),
               headless: bool | None = None, forward: int = 0, duration_s: float = 10.0, threads: int = 2,
-              host: str | None = None) -> dict:
+              host: str | None = None, motion_cue: bool = True) -> dict:
     """The loop on a real Tello (``fastobstacle fly --tello``): the same pipeline, link, perception and
     recorder as in the simulator. With a window, SPEC §4's keys fly it; headless (no display, or
     opencv-python-headless), it takes off, holds ``forward`` rc for ``duration_s`` under the safety policy, and
-    lands. Ctrl-C lands."""
+    lands. Ctrl-C lands. ``motion_cue``: the motion-parallax cue beside the depth model (:func:`fused_perception`)."""
     from .depth_model import DepthModel
     from .monocular import MonocularObstacleDetector
+    from .parallax import MotionParallax, ParallaxConfig
     from .tello import TELLO_ADDRESS, TelloLink, TelloLinkConfig
 
     if headless is None:
@@ -702,7 +755,9 @@ def fly_tello(*, out: Path, preset: str = "path", stop_distance: float = 1.5, sa
         link.streamon()
         pilot: Any = KeyPilot() if not headless else (lambda t: (0, int(forward), 0, 0))
         controller = TelloController(link)
-        pipe = Pipeline(TelloSource(link), monocular_perception(det), controller, pilot, safety=safety,
+        perceive = (fused_perception(det, MotionParallax(ParallaxConfig(stop_distance=stop_distance)), lambda: forward_speed(link))
+                    if motion_cue else monocular_perception(det))
+        pipe = Pipeline(TelloSource(link), perceive, controller, pilot, safety=safety,
                         on_record=rec.record, on_frame=on_frame, on_command=rec.command)
         if headless:
             link.takeoff()
@@ -787,8 +842,11 @@ def soak(frames: int = 10_000, *, out: Path | None = None, fps: float = 30.0, sa
             if perception == "model":
                 from .depth_model import DepthModel
                 from .monocular import MonocularObstacleDetector
+                from .parallax import MotionParallax
 
-                perceive = monocular_perception(MonocularObstacleDetector(DepthModel.default(threads=threads), ocfg))
+                # The flying default: depth model and motion cue (hovering, the cue holds its verdict).
+                perceive = fused_perception(MonocularObstacleDetector(DepthModel.default(threads=threads), ocfg),
+                                            MotionParallax(), lambda: forward_speed(link))
             else:   # "algorithm1": Algorithm 1 on a fixed depth map, to soak the loop without the model's cost
                 det = ObstacleDetector(ocfg)
                 depth = np.full((240, 320), 3.0, np.float32)
