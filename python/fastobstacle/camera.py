@@ -21,6 +21,10 @@ from ._arrays import as_int, as_number
 from ._core import InvalidInputError
 
 
+#: The Tello camera's horizontal field of view, degrees (SPEC §1 / §4): the default of every Tello camera here.
+TELLO_HFOV_DEG = 82.6
+
+
 @dataclass(frozen=True)
 class Pinhole:
     """An ideal pinhole camera of ``width × height`` pixels (no distortion)."""

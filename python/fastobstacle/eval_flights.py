@@ -128,9 +128,14 @@ def evaluate_flights(plan: list[tuple[str, int, int]], *, modes: tuple[str, ...]
     camera = sim.CameraConfig(width, height)
     model = DepthModel.default(threads=threads) if any(m.startswith("model") for m in modes) else None
     motion = any(m.startswith("model+motion-") for m in modes)
-    dets = {m: ObstacleDetector(obstacle_config(m.partition("-")[2], stop_distance=stop_distance)) for m in modes}
+    # Algorithm 1 once per (depth source, preset): ``model-path`` and ``model+motion-path`` share the model's.
+    def source_of(mode: str) -> tuple[str, str]:
+        src, _, preset = mode.partition("-")
+        return ("oracle" if src == "oracle" else "model", preset)
+
+    dets = {key: ObstacleDetector(obstacle_config(key[1], stop_distance=stop_distance)) for key in {source_of(m) for m in modes}}
     verdicts: list[FlightVerdict] = []
-    t_render = t_model = t_alg = 0.0
+    t_render = t_model = t_alg = t_motion = 0.0
     n_frames = 0
     t0 = time.perf_counter()
     for category, index, fseed in plan:
@@ -150,15 +155,17 @@ def evaluate_flights(plan: list[tuple[str, int, int]], *, modes: tuple[str, ...]
                 depth_model = d if d.shape == (240, 320) else _resize(d)
             c = time.perf_counter()
             t_model += c - b
+            moving = parallax.update(frame.rgb, speed_mps=_forward_speed(flight.trajectory, t), t=t).obstacle if parallax else False
+            c2 = time.perf_counter()
+            t_motion += c2 - c
             depth_true = np.where(np.isfinite(frame.depth), frame.depth, 60.0).astype(np.float32)
             if depth_true.shape != (240, 320):
                 depth_true = _resize(depth_true)
-            moving = parallax.update(frame.rgb, speed_mps=_forward_speed(flight.trajectory, t), t=t).obstacle if parallax else False
-            for m, det in dets.items():
-                hit = det.detect(depth_true if m.startswith("oracle-") else depth_model).obstacle
-                raw[m].append(hit or (moving and m.startswith("model+motion-")))
+            hits = {key: det.detect(depth_true if key[0] == "oracle" else depth_model).obstacle for key, det in dets.items()}
+            for m in modes:
+                raw[m].append(hits[source_of(m)] or (moving and m.startswith("model+motion-")))
             a = time.perf_counter()
-            t_alg += a - c
+            t_alg += a - c2
             n_frames += 1
         tt, gg = np.asarray(times), np.asarray(gt, bool)
         for m in modes:
@@ -172,7 +179,7 @@ def evaluate_flights(plan: list[tuple[str, int, int]], *, modes: tuple[str, ...]
             "tables": {m: confusion([v for v in verdicts if v.mode == m]) for m in modes},
             "paper": PAPER,
             "timing_s": {"wall": round(wall, 1), "render_and_labels": round(t_render, 1), "depth_model": round(t_model, 1),
-                         "algorithm1_all_modes": round(t_alg, 1), "per_frame_ms": round(1e3 * wall / max(n_frames, 1), 2)},
+                         "algorithm1_all_modes": round(t_alg, 1), "motion_cue": round(t_motion, 1), "per_frame_ms": round(1e3 * wall / max(n_frames, 1), 2)},
             "verdicts": [v.__dict__ for v in verdicts]}
 
 

@@ -120,6 +120,19 @@ def fused_perception(detector: Any, parallax: Any, speed: Any):
     return perceive
 
 
+def link_perception(detector: Any, link: Any, *, motion_cue: bool = True, stop_distance: float = 1.5,
+                    camera: Any = None):
+    """The flying perception on a :class:`~fastobstacle.tello.TelloLink`: :func:`fused_perception` with a fresh
+    motion cue fed the link's forward speed, or the depth model alone (``motion_cue=False``). One per flight:
+    the cue's frame history must not span two scenes."""
+    if not motion_cue:
+        return monocular_perception(detector)
+    from .parallax import MotionParallax, ParallaxConfig
+
+    parallax = MotionParallax(ParallaxConfig(stop_distance=stop_distance), camera=camera)
+    return fused_perception(detector, parallax, lambda: forward_speed(link))
+
+
 # ------------------------------------------------------------------------------------------------ sim hooks
 
 def _point_geom_distance(p: np.ndarray, kind: int, pos: np.ndarray, R: np.ndarray, size: np.ndarray, rbound: float) -> float:
@@ -511,16 +524,11 @@ class SimSession:
             return oracle
         from .depth_model import DepthModel
         from .monocular import MonocularObstacleDetector
-        from .parallax import MotionParallax, ParallaxConfig
 
         if self._detector is None or self._detector.obstacles.config != obstacle_cfg:
             self._detector = MonocularObstacleDetector(DepthModel.default(threads=config.threads), obstacle_cfg)
-        if not config.motion_cue:
-            return monocular_perception(self._detector)
-        # A fresh cue per run: its frame history must not span two scenes.
-        parallax = MotionParallax(ParallaxConfig(stop_distance=config.stop_distance), camera=self.camera.pinhole())
-        link = self.link
-        return fused_perception(self._detector, parallax, lambda: forward_speed(link))
+        return link_perception(self._detector, self.link, motion_cue=config.motion_cue, stop_distance=config.stop_distance,
+                               camera=self.camera.pinhole())
 
     def run(self, scenario: Scenario, *, safety: bool = True, config: FlyConfig | None = None,
             out: Path | None = None) -> RunResult:
@@ -732,7 +740,6 @@ def fly_tello(*, out: Path, preset: str = "path", stop_distance: float = 1.5, sa
     lands. Ctrl-C lands. ``motion_cue``: the motion-parallax cue beside the depth model (:func:`fused_perception`)."""
     from .depth_model import DepthModel
     from .monocular import MonocularObstacleDetector
-    from .parallax import MotionParallax, ParallaxConfig
     from .tello import TELLO_ADDRESS, TelloLink, TelloLinkConfig
 
     if headless is None:
@@ -755,8 +762,7 @@ def fly_tello(*, out: Path, preset: str = "path", stop_distance: float = 1.5, sa
         link.streamon()
         pilot: Any = KeyPilot() if not headless else (lambda t: (0, int(forward), 0, 0))
         controller = TelloController(link)
-        perceive = (fused_perception(det, MotionParallax(ParallaxConfig(stop_distance=stop_distance)), lambda: forward_speed(link))
-                    if motion_cue else monocular_perception(det))
+        perceive = link_perception(det, link, motion_cue=motion_cue, stop_distance=stop_distance)
         pipe = Pipeline(TelloSource(link), perceive, controller, pilot, safety=safety,
                         on_record=rec.record, on_frame=on_frame, on_command=rec.command)
         if headless:
@@ -842,11 +848,9 @@ def soak(frames: int = 10_000, *, out: Path | None = None, fps: float = 30.0, sa
             if perception == "model":
                 from .depth_model import DepthModel
                 from .monocular import MonocularObstacleDetector
-                from .parallax import MotionParallax
 
                 # The flying default: depth model and motion cue (hovering, the cue holds its verdict).
-                perceive = fused_perception(MonocularObstacleDetector(DepthModel.default(threads=threads), ocfg),
-                                            MotionParallax(), lambda: forward_speed(link))
+                perceive = link_perception(MonocularObstacleDetector(DepthModel.default(threads=threads), ocfg), link)
             else:   # "algorithm1": Algorithm 1 on a fixed depth map, to soak the loop without the model's cost
                 det = ObstacleDetector(ocfg)
                 depth = np.full((240, 320), 3.0, np.float32)

@@ -41,13 +41,11 @@ import numpy as np
 
 from ._arrays import as_int, as_number
 from ._core import InvalidInputError
-from .camera import Pinhole
+from .camera import TELLO_HFOV_DEG, Pinhole
 
 log = logging.getLogger(__name__)
 log.addHandler(logging.NullHandler())
 
-#: The Tello camera's horizontal field of view (degrees), the default intrinsics of :class:`MotionParallax`.
-TELLO_HFOV_DEG = 82.6
 
 
 @dataclass(frozen=True)
@@ -143,6 +141,11 @@ class ParallaxResult:
     tracked: int = 0
     timings_ms: dict[str, float] = field(default_factory=dict)
 
+    @classmethod
+    def unmeasured(cls, obstacle: bool, baseline_m: float, **kw) -> ParallaxResult:
+        """No points: nothing could be measured (``held``) and ``obstacle`` is what the caller keeps."""
+        return cls(obstacle, np.zeros((0, 3)), np.zeros((0, 2)), np.zeros(0, bool), baseline_m=baseline_m, held=True, **kw)
+
     @property
     def count(self) -> int:
         """Points in the corridor nearer than the stop distance."""
@@ -198,16 +201,17 @@ def _rotation_flow(a: np.ndarray, fx: float, fy: float) -> np.ndarray:
     return out
 
 
-def _fit_rotation(a: np.ndarray, flow: np.ndarray, unit: np.ndarray, fx: float, fy: float) -> np.ndarray:
+def _fit_rotation(basis: np.ndarray, flow: np.ndarray, unit: np.ndarray) -> np.ndarray:
     """The camera's small rotation between the frames, from the tracks' *tangential* motion: forward translation
     moves every point along its ray from the FOE, so whatever crosses the rays is rotation (or a moving object,
-    or a bad track — hence two rounds that drop the worst-fitting tracks). Least squares, 3 unknowns."""
-    if len(a) < 8:
+    or a bad track — hence two rounds that drop the worst-fitting tracks). Least squares, 3 unknowns.
+    ``basis``: :func:`_rotation_flow` of the tracks."""
+    if len(flow) < 8:
         return np.zeros(3)
     normal = np.stack([-unit[:, 1], unit[:, 0]], axis=1)
-    A = np.einsum("nk,nkj->nj", normal, _rotation_flow(a, fx, fy))
+    A = np.einsum("nk,nkj->nj", normal, basis)
     t = (normal * flow).sum(axis=1)
-    keep = np.ones(len(a), bool)
+    keep = np.ones(len(flow), bool)
     omega = np.zeros(3)
     for _ in range(3):
         if keep.sum() < 8:
@@ -232,12 +236,11 @@ def parallax_points(previous: np.ndarray, current: np.ndarray, baseline_m: float
     d = as_number(baseline_m, "baseline_m")
     if not math.isfinite(d):
         raise InvalidInputError(f"baseline_m: must be finite, got {d}")
-    empty = np.zeros((0, 3)), np.zeros((0, 2)), np.zeros(0, bool)
     if abs(d) < config.min_baseline_m:
-        return ParallaxResult(False, *empty, baseline_m=d, held=True, timings_ms={"total": (time.perf_counter() - t0) * 1e3})
+        return ParallaxResult.unmeasured(False, d, timings_ms={"total": (time.perf_counter() - t0) * 1e3})
     p0 = cv2.goodFeaturesToTrack(g0, config.max_corners, config.corner_quality, config.corner_spacing_px)
-    if p0 is None:
-        return ParallaxResult(False, *empty, baseline_m=d, held=False, timings_ms={"total": (time.perf_counter() - t0) * 1e3})
+    if p0 is None:   # no texture: measured, and nothing is there to see
+        return replace(ParallaxResult.unmeasured(False, d, timings_ms={"total": (time.perf_counter() - t0) * 1e3}), held=False)
     lk = dict(winSize=(config.window_px, config.window_px), maxLevel=config.pyramid_levels)
     p1, st, _ = cv2.calcOpticalFlowPyrLK(g0, g1, p0, None, **lk)
     pb, stb, _ = cv2.calcOpticalFlowPyrLK(g1, g0, p1, None, **lk)
@@ -252,12 +255,14 @@ def parallax_points(previous: np.ndarray, current: np.ndarray, baseline_m: float
     unit = a / safe_r0[:, None]
     omega = np.zeros(3)
     if config.derotate:
-        omega = _fit_rotation(a, flow, unit, camera.fx, camera.fy)
-        flow = flow - _rotation_flow(a, camera.fx, camera.fy) @ omega
+        basis = _rotation_flow(a, camera.fx, camera.fy)
+        omega = _fit_rotation(basis, flow, unit)
         turned = float(np.linalg.norm(omega))
         if turned > config.max_rotation_rad:
-            return ParallaxResult(False, *empty, baseline_m=d, held=True, tracked=int(ok.sum()), rotation_rad=turned,
-                                  timings_ms={"tracking": (t1 - t0) * 1e3, "total": (time.perf_counter() - t0) * 1e3})
+            return replace(ParallaxResult.unmeasured(False, d, timings_ms={"tracking": (t1 - t0) * 1e3,
+                                                                            "total": (time.perf_counter() - t0) * 1e3}),
+                           tracked=int(ok.sum()), rotation_rad=turned)
+        flow = flow - basis @ omega
     radial = (flow * unit).sum(axis=1)
     tangential = np.abs(flow[:, 0] * unit[:, 1] - flow[:, 1] * unit[:, 0])
     # Expansion when moving forward, contraction backward: the radial motion must have the baseline's sign.
@@ -345,6 +350,4 @@ class MotionParallax:
                     if abs(travel - self._clear_from) >= self.config.release_travel_m:
                         self._last_verdict, self._clear_from = False, None
                 return replace(r, obstacle=self._last_verdict)
-        oldest = travel - self._frames[0][2]
-        return ParallaxResult(self._last_verdict, np.zeros((0, 3)), np.zeros((0, 2)), np.zeros(0, bool),
-                              baseline_m=oldest, held=True)
+        return ParallaxResult.unmeasured(self._last_verdict, travel - self._frames[0][2])

@@ -22,9 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .camera import TELLO_HFOV_DEG
 from .depth_io import load_sequence
 
-TELLO_HFOV_DEG = 82.6
 DEMO_FILE = "demo_depth.npz"
 FLIGHT_FILE = "demo_flight.npz"
 DRONES_FILE = "demo_drones.npz"

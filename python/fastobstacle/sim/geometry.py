@@ -23,10 +23,7 @@ import numpy as np
 
 from .._arrays import as_int, as_number
 from .._core import InvalidInputError
-from ..camera import Pinhole
-
-#: The Tello's horizontal field of view (SPEC §4 / §1).
-TELLO_HFOV_DEG = 82.6
+from ..camera import TELLO_HFOV_DEG, Pinhole
 
 #: MuJoCo camera frame from the optical frame (flip y and z).
 T_MJCAM_FROM_OPTICAL = np.diag([1.0, -1.0, -1.0, 1.0])
