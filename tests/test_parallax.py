@@ -105,6 +105,25 @@ def test_depth_is_recovered_through_a_rotation(pitch):
     assert np.mean(np.abs(raw.points[:, 2] / (z0 - d) - 1) < 0.15) < 0.5         # measured: 24 % and 9 %
 
 
+def test_an_object_crossing_the_view_is_not_an_obstacle():
+    """A textured square right of the FOE sliding sideways (outward, 10 px) in front of a far wall (8 m) while
+    the camera moves forward: its horizontal motion reads as a fast expansion in a thin wedge along the
+    horizontal axis, i.e. points under a metre away, all along one ray — which ``max_coherence`` rejects."""
+    wall = texture(10)
+    patch = texture(8)[:40, :40]
+    a, b = wall.copy(), forward(wall, 8.0, 0.12)
+    a[100:140, 200:240] = patch
+    b[100:140, 210:250] = patch
+    r = parallax_points(a, b, 0.12, CAM)
+    assert r.count >= 3 and r.coherence > 0.97 and not r.obstacle
+    loose = parallax_points(a, b, 0.12, CAM, ParallaxConfig(max_coherence=1.0))
+    assert loose.obstacle and loose.nearest_m < 1.0
+    # A real near plane around the FOE spreads its points: low coherence, an obstacle.
+    img = texture(9)
+    near = parallax_points(img, forward(img, 1.0, 0.12), 0.12, CAM)
+    assert near.obstacle and near.coherence < 0.5
+
+
 def test_no_texture_no_points_and_no_baseline_is_held():
     flat = np.full((240, 320, 3), 128, np.uint8)
     r = parallax_points(flat, flat, 0.12, CAM)
@@ -223,6 +242,8 @@ def test_bad_input_is_named():
         ParallaxConfig(stop_distance=0)
     with pytest.raises(ValueError, match="min_points"):
         ParallaxConfig(min_points=0)
+    with pytest.raises(ValueError, match="max_coherence"):
+        ParallaxConfig(max_coherence=1.5)
     with pytest.raises(ValueError, match="corner_quality"):
         ParallaxConfig(corner_quality=1.5)
     with pytest.raises(ValueError, match="history_s"):

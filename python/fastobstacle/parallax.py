@@ -19,7 +19,8 @@ How a frame is judged (:meth:`MotionParallax.update`):
    measure) or with too little radial motion (``min_radial_px``).
 3. ``Z`` from the expansion, ``X, Y`` from the pixel: an obstacle when at least ``min_points`` points lie in
    the corridor (``corridor_half_width`` × ``corridor_half_height`` about the optical axis) nearer than
-   ``stop_distance``.
+   ``stop_distance``, unless they all lie along one ray from the FOE (``max_coherence``: what an object
+   crossing the view looks like).
 
 Assumptions, stated because they limit the cue: the camera translates along its optical axis (the forward
 speed comes from the drone's state, ``vgx``), without rotating between the two frames, and the FOE is the
@@ -94,10 +95,17 @@ class ParallaxConfig:
     #: Radians: a fitted rotation larger than this (a drone pitching hard as it speeds up or brakes) leaves
     #: too much first-order error behind; such a pair of frames is not measured (the verdict is held).
     max_rotation_rad: float = 0.03
+    #: In-path points whose directions from the FOE all agree (resultant length above this) are not an
+    #: obstacle: an object crossing the line of sight moves sideways, which passes the tangential check only
+    #: in a thin wedge along its direction of motion, and there its sideways speed reads as a fast expansion,
+    #: i.e. something a few centimetres away (measured on `eval flights`' movers: 0.977–1.00). A real obstacle
+    #: fills the corridor or spans its height, so its points spread around the FOE (the table of the closed
+    #: loop: 0.2–0.96 in all but two of its frames).
+    max_coherence: float = 0.97
 
     def __post_init__(self) -> None:
         for name in ("stop_distance", "corridor_half_width", "corridor_half_height", "baseline_m", "min_baseline_m",
-                     "release_travel_m", "max_rotation_rad",
+                     "release_travel_m", "max_rotation_rad", "max_coherence",
                      "corner_quality", "corner_spacing_px", "max_fb_error_px", "min_radius_px", "min_radial_px",
                      "tangential_px"):
             v = as_number(getattr(self, name), name)
@@ -112,6 +120,8 @@ class ParallaxConfig:
                 raise InvalidInputError(f"{name}: must be an integer ≥ {lo}, got {v}")
         if self.corner_quality >= 1:
             raise InvalidInputError(f"corner_quality: must be in (0, 1), got {self.corner_quality!r}")
+        if self.max_coherence > 1:
+            raise InvalidInputError(f"max_coherence: must be in (0, 1], got {self.max_coherence!r}")
         if self.baseline_m < self.min_baseline_m:
             raise InvalidInputError(f"baseline_m: must be ≥ min_baseline_m ({self.min_baseline_m}), got {self.baseline_m!r}")
 
@@ -137,6 +147,8 @@ class ParallaxResult:
     measured_obstacle: bool = False
     #: Radians: the camera rotation fitted between the two frames (and taken out of the tracks).
     rotation_rad: float = 0.0
+    #: How one-sided the in-path points lie around the FOE: 1 = all along one ray (see ``max_coherence``).
+    coherence: float = 0.0
     #: Tracks tried and kept.
     tracked: int = 0
     timings_ms: dict[str, float] = field(default_factory=dict)
@@ -273,10 +285,13 @@ def parallax_points(previous: np.ndarray, current: np.ndarray, baseline_m: float
     pts = np.stack([b[good, 0] * z / fx, b[good, 1] * z / fy, z], axis=1)
     in_path = ((np.abs(pts[:, 0]) <= config.corridor_half_width) & (np.abs(pts[:, 1]) <= config.corridor_half_height)
                & (pts[:, 2] < config.stop_distance))
+    # How one-sided the in-path points sit around the FOE (resultant length of their directions, 0..1).
+    ray = a[good][in_path]
+    coherence = float(np.abs(np.mean(np.exp(1j * np.arctan2(ray[:, 1], ray[:, 0]))))) if len(ray) else 0.0
     t2 = time.perf_counter()
-    hit = bool(in_path.sum() >= config.min_points)
+    hit = bool(in_path.sum() >= config.min_points and coherence <= config.max_coherence)
     return ParallaxResult(hit, pts, b[good] + centre, in_path, baseline_m=d, held=False, measured_obstacle=hit,
-                          rotation_rad=float(np.linalg.norm(omega)),
+                          rotation_rad=float(np.linalg.norm(omega)), coherence=coherence,
                           tracked=int(ok.sum()), timings_ms={"tracking": (t1 - t0) * 1e3, "geometry": (t2 - t1) * 1e3,
                                                               "total": (t2 - t0) * 1e3})
 
