@@ -21,7 +21,7 @@ from _reference import algorithm1_reference, sklearn_dbscan_grid  # noqa: E402
 
 import fastobstacle as fo  # noqa: E402
 from _harness import machine, median_ms  # noqa: E402
-from fastobstacle.samples import demo_scene, render_depth  # noqa: E402
+from fastobstacle.io.samples import demo_scene, render_depth  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -23,17 +23,17 @@ import cv2
 import numpy as np
 
 import fastobstacle as fo
-from fastobstacle.drones import INPUTS, LABELS, MAX_DEPTH, default_model_path
-from fastobstacle.s2d import default_model as s2d_model
+from fastobstacle.detection.drones import INPUTS, LABELS, MAX_DEPTH, default_model_path
+from fastobstacle.depth.s2d import default_model as s2d_model
 
 
 def load_frames(data, n):
     if data:
-        from fastobstacle.eval_detect import load_drone_set
+        from fastobstacle.io.drone_set import load_drone_set
 
         ds = load_drone_set(data, max_images=n)
         return [(f.rgb, f.points) for f in ds.frames], ds.camera, ds.T_cam_from_lidar, f"{data} (full scans)"
-    from fastobstacle.samples import load_drone_frames
+    from fastobstacle.io.samples import load_drone_frames
 
     s = load_drone_frames()
     return list(zip(s.rgb, s.points))[:n], s.pinhole(), s.T_cam_from_lidar, "shipped sample (in-image points only)"

@@ -18,7 +18,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _harness import machine  # noqa: E402
 
 import fastobstacle as fo  # noqa: E402
-from fastobstacle.monocular import MonocularObstacleDetector  # noqa: E402
+from fastobstacle.obstacles.monocular import MonocularObstacleDetector  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -7,7 +7,7 @@ import time
 from collections.abc import Callable
 from dataclasses import replace
 
-from fastobstacle.tello_sim import FakeTelloConfig
+from fastobstacle.runtime.fake_tello.config import FakeTelloConfig
 
 #: Small video keeps the encoder and the decoder cheap in tests.
 TEST_VIDEO_SIZE = (320, 240)

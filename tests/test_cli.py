@@ -10,8 +10,8 @@ import cv2
 import numpy as np
 
 import fastobstacle as fo
-from fastobstacle.viz import CAPTION_HEIGHT
-from fastobstacle.samples import Box, demo_sequence, make_demo_sequence, render_depth
+from fastobstacle.viz.panels import CAPTION_HEIGHT
+from fastobstacle.io.samples import Box, demo_sequence, make_demo_sequence, render_depth
 
 
 def run(*args: str, cwd=None) -> subprocess.CompletedProcess:

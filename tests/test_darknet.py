@@ -12,8 +12,8 @@ import onnxruntime as ort
 import pytest
 
 import fastobstacle as fo
-from fastobstacle import darknet
-from fastobstacle.boxes import box_iou
+from fastobstacle.detection import darknet
+from fastobstacle.geometry.boxes import box_iou
 
 from _darknet_ref import cfg_sections, forward, random_params, write_weights_file
 

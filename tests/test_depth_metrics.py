@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from fastobstacle.depth_metrics import DepthMetrics, constant_baseline, depth_metrics, floor_prior_baseline
+from fastobstacle.depth.metrics import DepthMetrics, constant_baseline, depth_metrics, floor_prior_baseline
 
 
 def test_hand_computed_values():

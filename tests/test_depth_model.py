@@ -9,7 +9,7 @@ import pytest
 from _onnx_models import expected_linear_depth, linear_depth_model
 
 import fastobstacle as fo
-from fastobstacle.depth_model import decode
+from fastobstacle.depth.model import decode
 from fastobstacle.images import tag
 
 W3 = (0.2, 0.3, 0.5)

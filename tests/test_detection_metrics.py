@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import fastobstacle as fo
-from fastobstacle.detection_metrics import average_precision, evaluate, match_image, precision_recall_curve
+from fastobstacle.detection.metrics import average_precision, evaluate, match_image, precision_recall_curve
 
 A, B = [0, 0, 10, 10], [20, 0, 30, 10]
 

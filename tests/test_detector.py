@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 import fastobstacle as fo
-from fastobstacle.boxes import box_iou, nms
-from fastobstacle.viz import class_colour
+from fastobstacle.geometry.boxes import box_iou, nms
+from fastobstacle.viz.panels import class_colour
 
 from _onnx_models import constant_model
 

@@ -11,12 +11,14 @@ import numpy as np
 import pytest
 
 import fastobstacle as fo
-from fastobstacle import darknet, drones
-from fastobstacle.boxes import box_iou
+from fastobstacle.detection import darknet
+from fastobstacle.detection import drones
+from fastobstacle.geometry.boxes import box_iou
 from fastobstacle.cli import main
-from fastobstacle.detection_metrics import evaluate
-from fastobstacle.eval_detect import THESIS, load_drone_set, read_yolo_labels, recall_plot
-from fastobstacle.samples import load_drone_frames
+from fastobstacle.detection.metrics import evaluate
+from fastobstacle.eval.detect import THESIS, recall_plot
+from fastobstacle.io.drone_set import load_drone_set, read_yolo_labels
+from fastobstacle.io.samples import load_drone_frames
 
 MODELS = Path(fo.__file__).parent / "models"
 
@@ -265,7 +267,7 @@ def test_shipped_sample_is_what_the_generator_makes(tmp_path):
     # `python -m fastobstacle.samples drones` remakes the shipped file: same LiDAR points, boxes and distances
     # (exact: ray casts), images within rendering noise (the GL back end may differ between machines)
     pytest.importorskip("mujoco")
-    from fastobstacle.samples import make_drone_frames
+    from fastobstacle.sim.samples import make_drone_frames
 
     out = tmp_path / "drones.npz"
     make_drone_frames(out, seed=21, count=6)

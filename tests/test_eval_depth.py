@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from _onnx_models import linear_depth_model
 
-from fastobstacle.datasets import middlebury_motorcycle
-from fastobstacle.depth_io import find_rgbd_pairs, read_rgbd_pair
-from fastobstacle.depth_metrics import depth_metrics
+from fastobstacle.io.middlebury import middlebury_motorcycle
+from fastobstacle.io.depth_files import find_rgbd_pairs, read_rgbd_pair
+from fastobstacle.depth.metrics import depth_metrics
 
 
 def write_set(root, n=3):
@@ -52,7 +52,7 @@ def test_cli_reports_model_and_baselines(tmp_path):
     assert len(rows) == 3 and all(0 <= r["delta1"] <= 1 for r in rows.values())
     # The model row equals metrics computed directly.
     from fastobstacle import DepthModel
-    from fastobstacle.depth_metrics import DepthMetrics
+    from fastobstacle.depth.metrics import DepthMetrics
 
     m, acc = DepthModel.from_onnx(model), DepthMetrics(min_depth=0.1, max_depth=10.0)
     for r, d in find_rgbd_pairs(tmp_path / "set"):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from fastobstacle import InvalidInputError
-from fastobstacle import eval_flights as ef
+from fastobstacle.eval import flights as ef
 
 
 def test_the_plan_has_spec_8s_counts_and_the_sim_flights_seeds():

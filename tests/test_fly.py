@@ -18,11 +18,19 @@ from _tello import assert_no_thread_left, fake_config, require_djitellopy, wait_
 
 require_djitellopy()
 
-from fastobstacle import fly as fl  # noqa: E402
-from fastobstacle.obstacle import ObstacleDetector  # noqa: E402
-from fastobstacle.pipeline import Pipeline, SafetyConfig, TelloController, TelloSource  # noqa: E402
-from fastobstacle.tello import TelloLink, TelloLinkConfig  # noqa: E402
-from fastobstacle.tello_sim import FakeTello, Faults  # noqa: E402
+from fastobstacle.runtime.closed_loop import FlyConfig, SimHooks, SimSession, _has_glass, scenarios, summarize
+
+from fastobstacle.runtime.manual import KeyPilot, gui_available, rc_from_key
+
+from fastobstacle.obstacles.config import PATH_ROI_THRESHOLD, PRESETS, obstacle_config
+from fastobstacle.obstacles.algorithm1 import ObstacleDetector  # noqa: E402
+from fastobstacle.runtime.pipeline.loop import Pipeline  # noqa: E402
+from fastobstacle.runtime.pipeline.safety import SafetyConfig  # noqa: E402
+from fastobstacle.runtime.tello.controller import TelloController  # noqa: E402
+from fastobstacle.runtime.pipeline.sources import TelloSource  # noqa: E402
+from fastobstacle.runtime.tello.link import TelloLink, TelloLinkConfig  # noqa: E402
+from fastobstacle.runtime.fake_tello.server import FakeTello  # noqa: E402
+from fastobstacle.runtime.fake_tello.config import Faults  # noqa: E402
 
 
 def _ours_and_pipeline():
@@ -40,10 +48,10 @@ def _threads_end():
 
 def test_sim_hooks_collide_with_the_scene_geometry_and_render_at_the_pose():
     from fastobstacle import sim
-    from fastobstacle.tello_sim import Pose
+    from fastobstacle.runtime.fake_tello.physics import Pose
 
-    sc = fl.scenarios(1, seed=0, kinds=("walls_windows",))[0]
-    hooks = fl.SimHooks(sim.CameraConfig(64, 48), body_radius=0.15)
+    sc = scenarios(1, seed=0, kinds=("walls_windows",))[0]
+    hooks = SimHooks(sim.CameraConfig(64, 48), body_radius=0.15)
     hooks.set_scene(sc.scene)
     try:
         wall_x = next(o for o in sc.scene.obstacles if o.name == "partition").position[0]
@@ -68,22 +76,22 @@ def test_sim_hooks_collide_with_the_scene_geometry_and_render_at_the_pose():
 
 
 def test_scenarios_are_seeded_and_put_an_obstacle_in_the_path():
-    a = fl.scenarios(4, seed=3)
-    b = fl.scenarios(4, seed=3)
+    a = scenarios(4, seed=3)
+    b = scenarios(4, seed=3)
     assert [s.name for s in a] == [s.name for s in b]
     assert {s.category for s in a} == {"static", "walls_windows"}
-    assert not any(fl._has_glass(s.scene) for s in a)
+    assert not any(_has_glass(s.scene) for s in a)
     with pytest.raises(Exception, match="n"):
-        fl.scenarios(0)
+        scenarios(0)
 
 
 def test_fly_config_validates():
     with pytest.raises(Exception, match="speed"):
-        fl.FlyConfig(speed=0)
+        FlyConfig(speed=0)
     with pytest.raises(Exception, match="perception"):
-        fl.FlyConfig(perception="psychic")
+        FlyConfig(perception="psychic")
     with pytest.raises(Exception, match="preset"):
-        fl.obstacle_config("fancy")
+        obstacle_config("fancy")
 
 
 def test_path_preset_flags_a_box_on_the_floor_at_the_stop_distance():
@@ -92,10 +100,10 @@ def test_path_preset_flags_a_box_on_the_floor_at_the_stop_distance():
     nearer than the stop distance — and not before."""
     from _scenes import room_with_box
 
-    det = {p: ObstacleDetector(fl.obstacle_config(p)) for p in fl.PRESETS}
+    det = {p: ObstacleDetector(obstacle_config(p)) for p in PRESETS}
     for distance in (None, 3.0, 2.0, 1.6):
         r = det["path"].detect(room_with_box(distance))
-        assert not r.obstacle and r.roi_fraction <= fl.PATH_ROI_THRESHOLD, (distance, r.roi_fraction)
+        assert not r.obstacle and r.roi_fraction <= PATH_ROI_THRESHOLD, (distance, r.roi_fraction)
     for distance in (1.4, 1.0, 0.6):
         r = det["path"].detect(room_with_box(distance))
         assert r.obstacle, (distance, r.roi_fraction)
@@ -104,7 +112,7 @@ def test_path_preset_flags_a_box_on_the_floor_at_the_stop_distance():
     # The box covers more of the ROI the nearer it is; the threshold scales with the stop distance.
     fr = [det["path"].detect(room_with_box(d)).roi_fraction for d in (1.4, 1.0, 0.6)]
     assert fr == sorted(fr)
-    near = ObstacleDetector(fl.obstacle_config("path", stop_distance=1.0))
+    near = ObstacleDetector(obstacle_config("path", stop_distance=1.0))
     assert not near.detect(room_with_box(1.2)).obstacle and near.detect(room_with_box(0.8)).obstacle
 
 
@@ -117,11 +125,11 @@ def test_the_safety_policy_is_what_stops_the_drone(tmp_path):
     "Flying")."""
     # Of the CLI's 20 scenarios (as in the README), the walls and boxes nearest the start (short runs).
     wanted = ("walls_windows-9", "static-30", "walls_windows-43", "static-44")
-    scs = [s for s in fl.scenarios(20, seed=0) if s.name in wanted]
+    scs = [s for s in scenarios(20, seed=0) if s.name in wanted]
     assert [s.name for s in scs] == list(wanted)
-    cfg = fl.FlyConfig(perception="oracle", preset="path", max_time_s=12.0, settle_s=0.6)
+    cfg = FlyConfig(perception="oracle", preset="path", max_time_s=12.0, settle_s=0.6)
     results = []
-    with fl.SimSession(cfg) as session:
+    with SimSession(cfg) as session:
         for sc in scs:
             for on in (True, False):
                 results.append(session.run(sc, safety=on, out=tmp_path))
@@ -147,7 +155,7 @@ def test_the_safety_policy_is_what_stops_the_drone(tmp_path):
     n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
     cap.release()
     assert ok and img.shape == (240, 320, 3) and n > 10
-    s = fl.summarize(results)
+    s = summarize(results)
     assert s["on/oracle/path"]["stopped"] == 4 and s["off/oracle/path"]["collisions"] == 4
 
 
@@ -157,10 +165,10 @@ def test_the_shipped_depth_model_stops_the_drone_before_a_box_and_a_wall(tmp_pat
     Both stopped with 0.75 m or more to spare in ``fly --sim --count 20 --both`` (README), so the test has
     margin for a slow machine."""
     wanted = ("walls_windows-9", "static-44")
-    scs = [s for s in fl.scenarios(20, seed=0) if s.name in wanted]
-    cfg = fl.FlyConfig(perception="model", preset="path", max_time_s=12.0, settle_s=0.6, record_video=False)
+    scs = [s for s in scenarios(20, seed=0) if s.name in wanted]
+    cfg = FlyConfig(perception="model", preset="path", max_time_s=12.0, settle_s=0.6, record_video=False)
     assert cfg.motion_cue   # the default
-    with fl.SimSession(cfg) as session:
+    with SimSession(cfg) as session:
         results = [session.run(sc, safety=on, out=tmp_path) for sc in scs for on in (True, False)]
     for r in results:
         assert r.motion_cue
@@ -175,9 +183,9 @@ def test_the_motion_cue_stops_the_drone_before_the_table_the_depth_model_misses(
     """``static-14``, a table with thin legs that the depth model never sees nearer than 1.5 m: with the depth
     model alone the drone flies into it even with the policy on; with the motion cue beside it, it stops
     (0.22 m to spare in the 20-scenario series); without the policy it collides either way."""
-    sc = next(s for s in fl.scenarios(20, seed=0) if s.name == "static-14")
-    cfg = fl.FlyConfig(perception="model", preset="path", max_time_s=14.0, settle_s=0.6, record_video=False)
-    with fl.SimSession(cfg) as session:
+    sc = next(s for s in scenarios(20, seed=0) if s.name == "static-14")
+    cfg = FlyConfig(perception="model", preset="path", max_time_s=14.0, settle_s=0.6, record_video=False)
+    with SimSession(cfg) as session:
         alone = session.run(sc, safety=True, config=replace(cfg, motion_cue=False), out=tmp_path)
         fused = session.run(sc, safety=True, out=tmp_path)
         off = session.run(sc, safety=False, out=tmp_path)
@@ -201,7 +209,7 @@ class Flight:
         self.link.connect()
         self.link.streamon()
         self.fake.reset(position=(1.0, 0.0, 0.9), yaw=0.0)
-        det = ObstacleDetector(fl.obstacle_config("center"))
+        det = ObstacleDetector(obstacle_config("center"))
         far = np.full((240, 320), 5.0, np.float32)
 
         def clear(frame):
@@ -249,7 +257,7 @@ def test_video_loss_hovers_within_the_video_timeout():
 
 def test_a_model_exception_hovers_within_the_video_timeout():
     broken = threading.Event()
-    det = ObstacleDetector(fl.obstacle_config("center"))
+    det = ObstacleDetector(obstacle_config("center"))
     far = np.full((240, 320), 5.0, np.float32)
 
     def perceive(frame):
@@ -311,20 +319,20 @@ def _swallow(fn, *a):
 # ------------------------------------------------------------------------------------------- fly --tello
 
 def test_no_window_here_is_detected_with_a_reason():
-    ok, why = fl.gui_available()
+    ok, why = gui_available()
     if ok:   # a GUI build of OpenCV with a display: nothing to check here
         pytest.skip("this machine can open OpenCV windows")
     assert why and ("headless" in why or "display" in why or "window" in why)
 
 
 def test_keys_follow_spec_4():
-    assert fl.rc_from_key(65362) == (0, 50, 0, 0) and fl.rc_from_key(65364) == (0, -50, 0, 0)
-    assert fl.rc_from_key(65361) == (-50, 0, 0, 0) and fl.rc_from_key(65363) == (50, 0, 0, 0)
-    assert fl.rc_from_key(ord("w")) == (0, 0, 50, 0) and fl.rc_from_key(ord("s")) == (0, 0, -50, 0)
-    assert fl.rc_from_key(ord("a")) == (0, 0, 0, -50) and fl.rc_from_key(ord("d")) == (0, 0, 0, 50)
-    assert fl.rc_from_key(ord("1")) == "takeoff" and fl.rc_from_key(ord("2")) == "land"
-    assert fl.rc_from_key(27) == "quit" and fl.rc_from_key(ord("x")) is None
-    pilot = fl.KeyPilot(hold_s=0.2)
+    assert rc_from_key(65362) == (0, 50, 0, 0) and rc_from_key(65364) == (0, -50, 0, 0)
+    assert rc_from_key(65361) == (-50, 0, 0, 0) and rc_from_key(65363) == (50, 0, 0, 0)
+    assert rc_from_key(ord("w")) == (0, 0, 50, 0) and rc_from_key(ord("s")) == (0, 0, -50, 0)
+    assert rc_from_key(ord("a")) == (0, 0, 0, -50) and rc_from_key(ord("d")) == (0, 0, 0, 50)
+    assert rc_from_key(ord("1")) == "takeoff" and rc_from_key(ord("2")) == "land"
+    assert rc_from_key(27) == "quit" and rc_from_key(ord("x")) is None
+    pilot = KeyPilot(hold_s=0.2)
     pilot.press((0, 50, 0, 0))
     assert pilot(0.0) == (0, 50, 0, 0)
     time.sleep(0.25)

@@ -7,8 +7,8 @@ import numpy as np
 from _onnx_models import linear_depth_model
 
 import fastobstacle as fo
-from fastobstacle.monocular import MonocularObstacleDetector
-from fastobstacle.viz import CAPTION_HEIGHT
+from fastobstacle.obstacles.monocular import MonocularObstacleDetector
+from fastobstacle.viz.panels import CAPTION_HEIGHT
 
 
 def test_detect_equals_model_then_algorithm1(tmp_path):

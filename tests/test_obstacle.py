@@ -10,9 +10,9 @@ import pytest
 from _reference import algorithm1_reference, normalize_reference
 
 import fastobstacle as fo
-from fastobstacle.viz import CAPTION_HEIGHT
+from fastobstacle.viz.panels import CAPTION_HEIGHT
 from fastobstacle import _core
-from fastobstacle.samples import Box, Room, render_depth
+from fastobstacle.io.samples import Box, Room, render_depth
 
 
 def random_scene(rng: np.random.Generator, shape=(240, 320)) -> np.ndarray:

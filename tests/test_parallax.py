@@ -13,8 +13,8 @@ import cv2
 import numpy as np
 import pytest
 
-from fastobstacle.camera import Pinhole
-from fastobstacle.parallax import MotionParallax, ParallaxConfig, parallax_points
+from fastobstacle.geometry.camera import Pinhole
+from fastobstacle.obstacles.parallax import MotionParallax, ParallaxConfig, parallax_points
 
 CAM = Pinhole.from_fov(82.6, 320, 240)
 
@@ -190,12 +190,12 @@ def test_the_simulator_true_depth_agrees():
     """Two MuJoCo frames of a closed-loop scenario 0.15 m apart: the cue's depth at its tracks against the
     renderer's depth at the same pixels."""
     pytest.importorskip("mujoco")
-    from fastobstacle import fly as fl
+    from fastobstacle.runtime.closed_loop import SimHooks, scenarios
     from fastobstacle import sim
-    from fastobstacle.tello_sim import Pose
+    from fastobstacle.runtime.fake_tello.physics import Pose
 
-    sc = next(s for s in fl.scenarios(20, seed=0) if s.name == "static-38")   # the photo-textured box
-    hooks = fl.SimHooks(sim.CameraConfig(320, 240))
+    sc = next(s for s in scenarios(20, seed=0) if s.name == "static-38")   # the photo-textured box
+    hooks = SimHooks(sim.CameraConfig(320, 240))
     try:
         hooks.set_scene(sc.scene)
         x, y, z = sc.start

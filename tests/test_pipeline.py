@@ -12,10 +12,11 @@ import numpy as np
 import pytest
 
 from fastobstacle import InvalidInputError
-from fastobstacle.pipeline import (
-    DebounceConfig, Debouncer, LatestFrame, Pipeline, SafetyConfig, SafetyPolicy, array_source, debounce_events,
-    image_folder_source, video_file_source,
-)
+from fastobstacle.runtime.pipeline.debounce import DebounceConfig, Debouncer, debounce_events
+from fastobstacle.runtime.pipeline.mailbox import LatestFrame
+from fastobstacle.runtime.pipeline.loop import Pipeline
+from fastobstacle.runtime.pipeline.safety import SafetyConfig, SafetyPolicy
+from fastobstacle.runtime.pipeline.sources import array_source, image_folder_source, video_file_source
 
 
 def wait_until(pred, timeout: float) -> bool:
@@ -369,7 +370,7 @@ def test_pipeline_memory_stays_flat_over_many_frames():
 
 def test_sim_flight_source_renders_the_flight():
     from fastobstacle import sim
-    from fastobstacle.pipeline import sim_flight_source
+    from fastobstacle.runtime.closed_loop import sim_flight_source
 
     flight = sim.make_flight("moving_hover", 1)
     depth: dict = {}

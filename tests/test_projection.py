@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import fastobstacle as fo
-from fastobstacle.projection import ROUNDINGS
+from fastobstacle.geometry.projection import ROUNDINGS
 
 
 def _reference(points, T, cam, rounding, min_depth=0.0):

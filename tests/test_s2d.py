@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import fastobstacle as fo
-from fastobstacle.s2d import SparseToDense, default_model, default_model_path
-from fastobstacle.samples import load_drone_frames
+from fastobstacle.depth.s2d import SparseToDense, default_model, default_model_path
+from fastobstacle.io.samples import load_drone_frames
 
 
 @pytest.fixture(scope="module")

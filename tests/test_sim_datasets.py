@@ -62,7 +62,7 @@ def test_approach_set_looks_down_the_flight_path_and_is_seeded(tmp_path):
     c = run(*args, "--seed", "4", "--out", str(tmp_path / "c"))
     da, db, dc = (_digest(tmp_path / k) for k in "abc")
     assert da == db and da["rgb/000000.png"] != dc["rgb/000000.png"]
-    from fastobstacle.depth_io import find_rgbd_pairs
+    from fastobstacle.io.depth_files import find_rgbd_pairs
 
     pairs = find_rgbd_pairs(tmp_path / "a")
     assert len(pairs) == 12

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from _tello import assert_no_thread_left, fake_config, require_djitellopy, wait_until
 
-from fastobstacle.tello import DjiSockets
-from fastobstacle.tello_sim import FakeTello
+from fastobstacle.runtime.tello._djitellopy import DjiSockets
+from fastobstacle.runtime.fake_tello.server import FakeTello
 
 require_djitellopy()
 from djitellopy import Tello  # noqa: E402

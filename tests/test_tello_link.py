@@ -15,11 +15,9 @@ import numpy as np
 import pytest
 from _tello import assert_no_thread_left, fake_config, require_djitellopy, wait_until
 
-from fastobstacle.tello import (
-    TELLO_ADDRESS, DjiSockets, TelloCommandError, TelloLink, TelloLinkConfig, TelloLinkError, TelloTimeout,
-    clamp_rc,
-)
-from fastobstacle.tello_sim import FakeTello
+from fastobstacle.runtime.tello.link import TELLO_ADDRESS, TelloCommandError, TelloLink, TelloLinkConfig, TelloLinkError, TelloTimeout, clamp_rc
+from fastobstacle.runtime.tello._djitellopy import DjiSockets
+from fastobstacle.runtime.fake_tello.server import FakeTello
 
 require_djitellopy()
 import djitellopy.tello as djt  # noqa: E402

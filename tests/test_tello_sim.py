@@ -12,9 +12,10 @@ import numpy as np
 import pytest
 from _tello import UdpClient, assert_no_thread_left, fake_config, wait_until
 
-from fastobstacle.tello_sim import (
-    LOOPBACK, MAX_VIDEO_DATAGRAM, BoxRoom, FakeTello, FakeTelloConfig, Faults, HorizonRenderer, Pose,
-)
+from fastobstacle.runtime.fake_tello.config import LOOPBACK, MAX_VIDEO_DATAGRAM, FakeTelloConfig, Faults
+from fastobstacle.runtime.fake_tello.physics import BoxRoom, Pose
+from fastobstacle.runtime.fake_tello.server import FakeTello
+from fastobstacle.runtime.fake_tello.video import HorizonRenderer
 
 # SPEC §4's state line, integers as integers and the four floats with two decimals.
 STATE_RE = re.compile(

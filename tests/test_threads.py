@@ -7,7 +7,7 @@ import threading
 import numpy as np
 
 import fastobstacle as fo
-from fastobstacle.samples import demo_sequence
+from fastobstacle.io.samples import demo_sequence
 
 
 def test_gil_is_released_during_a_long_kernel():

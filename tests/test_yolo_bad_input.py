@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import fastobstacle as fo
-from fastobstacle import darknet
+from fastobstacle.detection import darknet
 
 from _darknet_ref import SMALL, SMALL_FLOATS, write_weights_file
 from _onnx_models import constant_model

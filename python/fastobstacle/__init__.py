@@ -16,7 +16,7 @@ Quick tour::
     labels = fo.dbscan_grid(grid, eps=5, min_samples=10, coord_scale=(2, 2))  # == sklearn's DBSCAN
 
     fo.darknet.to_onnx("yolov3-tiny.cfg", "yolov3-tiny.weights", "yolov3-tiny.onnx", names="coco.names")
-    yolo = fo.Detector.from_onnx("yolov3-tiny.onnx", letterbox=False)
+    yolo = fo.Detector.from_onnx("yolov3-tiny.onnx")   # input size, letterbox, colours from the file
     dets = yolo.detect(cv2.imread("kite.jpg"), color="bgr")   # boxes in image pixels, scores, names
 
     cam = fo.Pinhole.from_fov(90, 640, 480)
@@ -27,79 +27,94 @@ Quick tour::
     dense = fo.densify(sparse, "s2d", rgb=rgb)                # the shipped Sparse-to-Dense CNN
     x = fo.drones.make_input("inpaint", rgb, sparse)          # one of the thesis's five detector inputs
     drone = fo.DroneFinder.default("inpaint").detect(rgb, points=scan, T_cam_from_lidar=T, camera=cam)
+
+The package is a house of subpackages, each named for what you look for::
+
+    fastobstacle.geometry     cameras, transforms, LiDAR → image projection, boxes
+    fastobstacle.obstacles    Algorithm 1 and its presets, the monocular detector, the motion cue, fusion
+    fastobstacle.depth        the depth network, densification (Telea, nearest, S2D), depth metrics
+    fastobstacle.detection    the YOLO detector, the drone finder's five inputs, detection metrics, Darknet
+    fastobstacle.io           depth files, KITTI / AirSim, Middlebury, the drone data set, shipped samples
+    fastobstacle.runtime      the real-time loop, the Tello link, FakeTello, closed loop, soak  [tello]
+    fastobstacle.eval         benchmark runners           fastobstacle.viz    pictures
+    fastobstacle.sim          the MuJoCo world  [sim]     fastobstacle.train  training  [train]
+    fastobstacle.cli          the ``fastobstacle`` command
+
+Every name below is also importable from here; each loads its module on first use, so ``import fastobstacle``
+imports neither OpenCV nor onnxruntime.
 """
 
 from __future__ import annotations
 
 import logging
 
-from . import _core, formats
-from ._core import FastObstacleError, InternalError, InvalidInputError
-from .camera import Pinhole, compose, homogeneous, invert, kitti_P_offset
-from .dbscan import dbscan_grid
-from .densify import densify, keep_near_samples, near_samples_mask, nearest_fill, rgbd
-from .depth_model import DepthModel, DepthResult
-from .detector import Detections, Detector, DetectorConfig
-from . import drones
-from .drones import DroneConfig, DroneFinder
-from .inpaint import inpaint_telea
-from .obstacle import ClusterStats, ObstacleConfig, ObstacleDetector, ObstacleResult
-from .parallax import MotionParallax, ParallaxConfig, ParallaxResult, parallax_points
-from .projection import Projection, project_points, project_points_numpy
-from .roi import Roi, roi_fraction
+from fastobstacle import _core
+from fastobstacle._core import FastObstacleError, InternalError, InvalidInputError
+from fastobstacle._lazy import attach
 
 __version__: str = _core.__version__
 
 # A library never configures logging for its user; it only makes sure there is somewhere to send records.
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
-__all__ = [
-    "ClusterStats",
-    "DepthModel",
-    "DepthResult",
-    "Detections",
-    "Detector",
-    "DetectorConfig",
-    "DroneConfig",
-    "DroneFinder",
-    "FastObstacleError",
-    "InternalError",
-    "InvalidInputError",
-    "MotionParallax",
-    "ObstacleConfig",
-    "ObstacleDetector",
-    "ObstacleResult",
-    "ParallaxConfig",
-    "ParallaxResult",
-    "Pinhole",
-    "Projection",
-    "Roi",
-    "__version__",
-    "compose",
-    "dbscan_grid",
-    "densify",
-    "drones",
-    "formats",
-    "homogeneous",
-    "invert",
-    "keep_near_samples",
-    "kitti_P_offset",
-    "near_samples_mask",
-    "nearest_fill",
-    "parallax_points",
-    "project_points",
-    "project_points_numpy",
-    "rgbd",
-    "inpaint_telea",
-    "roi_fraction",
-]
+_EXPORTS = {
+    # errors
+    "FastObstacleError": "fastobstacle.errors",
+    "InternalError": "fastobstacle.errors",
+    "InvalidInputError": "fastobstacle.errors",
+    "TelloLinkError": "fastobstacle.errors",
+    # geometry
+    "Pinhole": "fastobstacle.geometry.camera",
+    "compose": "fastobstacle.geometry.camera",
+    "homogeneous": "fastobstacle.geometry.camera",
+    "invert": "fastobstacle.geometry.camera",
+    "kitti_P_offset": "fastobstacle.geometry.camera",
+    "Projection": "fastobstacle.geometry.projection",
+    "project_points": "fastobstacle.geometry.projection",
+    "project_points_numpy": "fastobstacle.geometry.projection",
+    # obstacles
+    "ObstacleConfig": "fastobstacle.obstacles.config",
+    "ClusterStats": "fastobstacle.obstacles.algorithm1",
+    "ObstacleDetector": "fastobstacle.obstacles.algorithm1",
+    "ObstacleResult": "fastobstacle.obstacles.algorithm1",
+    "dbscan_grid": "fastobstacle.obstacles.dbscan",
+    "Roi": "fastobstacle.obstacles.roi",
+    "roi_fraction": "fastobstacle.obstacles.roi",
+    "MotionParallax": "fastobstacle.obstacles.parallax",
+    "ParallaxConfig": "fastobstacle.obstacles.parallax",
+    "ParallaxResult": "fastobstacle.obstacles.parallax",
+    "parallax_points": "fastobstacle.obstacles.parallax",
+    # depth
+    "DepthModel": "fastobstacle.depth.model",
+    "DepthResult": "fastobstacle.depth.model",
+    "densify": "fastobstacle.depth.densify",
+    "keep_near_samples": "fastobstacle.depth.densify",
+    "near_samples_mask": "fastobstacle.depth.densify",
+    "nearest_fill": "fastobstacle.depth.densify",
+    "rgbd": "fastobstacle.depth.densify",
+    "inpaint_telea": "fastobstacle.depth.inpaint",
+    # detection
+    "Detections": "fastobstacle.detection.detector",
+    "Detector": "fastobstacle.detection.detector",
+    "DetectorConfig": "fastobstacle.detection.detector",
+    "DroneConfig": "fastobstacle.detection.drones",
+    "DroneFinder": "fastobstacle.detection.drones",
+    # subpackages and modules
+    "geometry": "fastobstacle.geometry",
+    "obstacles": "fastobstacle.obstacles",
+    "depth": "fastobstacle.depth",
+    "detection": "fastobstacle.detection",
+    "io": "fastobstacle.io",
+    "runtime": "fastobstacle.runtime",
+    "eval": "fastobstacle.eval",
+    "viz": "fastobstacle.viz",
+    "sim": "fastobstacle.sim",
+    "train": "fastobstacle.train",
+    "cli": "fastobstacle.cli",
+    "darknet": "fastobstacle.detection.darknet",
+    "drones": "fastobstacle.detection.drones",
+    "formats": "fastobstacle.io.formats",
+}
 
-
-def __getattr__(name: str):
-    # `fastobstacle.darknet` and `fastobstacle.detection_metrics` load on first use: the converter is only
-    # needed by those who convert, and neither should slow down `import fastobstacle`.
-    if name in ("darknet", "detection_metrics", "s2d"):
-        import importlib
-
-        return importlib.import_module(f".{name}", __name__)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__, __dir__, _names = attach(__name__, _EXPORTS)
+__all__ = [*_names, "__version__"]

@@ -1,5 +1,5 @@
 """``python -m fastobstacle`` is the ``fastobstacle`` command."""
 
-from .cli import main
+from fastobstacle.cli import main
 
 raise SystemExit(main())

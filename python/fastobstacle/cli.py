@@ -29,9 +29,10 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from . import __version__
-from .depth_io import iter_depth
-from .obstacle import ObstacleConfig, ObstacleDetector
+from fastobstacle import __version__
+from fastobstacle.io.depth_files import iter_depth
+from fastobstacle.obstacles.config import ObstacleConfig
+from fastobstacle.obstacles.algorithm1 import ObstacleDetector
 
 log = logging.getLogger("fastobstacle.cli")
 
@@ -88,7 +89,7 @@ def _cmd_detect(args: argparse.Namespace) -> int:
 
 def _cmd_demo(args: argparse.Namespace) -> int:
     if args.depth_only:
-        from .samples import demo_sequence
+        from fastobstacle.io.samples import demo_sequence
 
         frames = [(f"frame_{i:04d}", d) for i, d in enumerate(demo_sequence())]
         records = run_detection(frames, args.out, preset=args.preset, total=len(frames))
@@ -100,9 +101,9 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 def run_monocular_demo(out: Path, *, preset: str = "reference", threads: int = 2) -> int:
     """RGB → depth → Algorithm 1 on the shipped flight: ``demo.mp4`` in the paper's layout (frame | depth in
     JET | obstacle map), ``summary.jsonl`` per frame with the simulator's ground truth, a table."""
-    from .depth_model import DepthModel
-    from .monocular import MonocularObstacleDetector
-    from .samples import demo_flight
+    from fastobstacle.depth.model import DepthModel
+    from fastobstacle.obstacles.monocular import MonocularObstacleDetector
+    from fastobstacle.io.samples import demo_flight
 
     flight = demo_flight()
     model = DepthModel.default(threads=threads)
@@ -150,14 +151,14 @@ def _size(text: str) -> tuple[int, int]:
 
 
 def _sim_camera(args: argparse.Namespace):
-    from .sim import CameraConfig
+    from fastobstacle.sim import CameraConfig
 
     w, h = args.size
     return CameraConfig(width=w, height=h, hfov_deg=args.hfov)
 
 
 def _cmd_sim_depth(args: argparse.Namespace) -> int:
-    from .sim import write_depth_set
+    from fastobstacle.sim import write_depth_set
 
     splits = {"train": args.train, "val": args.val, "test": args.test}
     with tqdm(total=sum(splits.values()), desc="sim depth", unit="view") as bar:
@@ -168,7 +169,7 @@ def _cmd_sim_depth(args: argparse.Namespace) -> int:
 
 
 def _cmd_sim_approach(args: argparse.Namespace) -> int:
-    from .sim import write_approach_set
+    from fastobstacle.sim import write_approach_set
 
     with tqdm(total=args.count, desc="sim approach", unit="view") as bar:
         write_approach_set(args.out, count=args.count, seed=args.seed, camera=_sim_camera(args),
@@ -178,8 +179,8 @@ def _cmd_sim_approach(args: argparse.Namespace) -> int:
 
 
 def _cmd_sim_flights(args: argparse.Namespace) -> int:
-    from .sim import CATEGORIES, write_flights
-    from .sim.datasets import flight_frame_count
+    from fastobstacle.sim import CATEGORIES, write_flights
+    from fastobstacle.sim.datasets import flight_frame_count
 
     cats = tuple(args.categories) if args.categories else CATEGORIES
     total = flight_frame_count(args.per_category, cats, args.seed, args.fps, args.corridor)
@@ -194,7 +195,7 @@ def _cmd_sim_flights(args: argparse.Namespace) -> int:
 
 
 def _cmd_sim_drones(args: argparse.Namespace) -> int:
-    from .sim import LidarConfig, write_drone_set
+    from fastobstacle.sim import LidarConfig, write_drone_set
 
     lidar = LidarConfig.preset(args.lidar, max_range=args.lidar_range, range_noise_std=args.lidar_noise,
                                dropout=args.lidar_dropout)
@@ -255,9 +256,9 @@ def _add_sim(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_eval_depth(args: argparse.Namespace) -> int:
-    from .depth_io import find_rgbd_pairs, read_rgbd_pair
-    from .depth_model import DepthModel
-    from .eval_depth import baselines, evaluate, format_table, write_json
+    from fastobstacle.io.depth_files import find_rgbd_pairs, read_rgbd_pair
+    from fastobstacle.depth.model import DepthModel
+    from fastobstacle.eval.depth import baselines, evaluate, format_table, write_json
 
     if args.model is None:
         model = DepthModel.default(threads=args.threads)
@@ -272,7 +273,7 @@ def _cmd_eval_depth(args: argparse.Namespace) -> int:
         pairs = pairs[: args.max_images] if args.max_images else pairs
         sets[str(args.data)] = ([read_rgbd_pair(r, d) for r, d in pairs], len(pairs))
     if args.middlebury:
-        from .datasets import middlebury_motorcycle
+        from fastobstacle.io.middlebury import middlebury_motorcycle
 
         sets["Middlebury 2014 Motorcycle (real)"] = ([middlebury_motorcycle()], 1)
     if not sets:
@@ -295,8 +296,8 @@ def _cmd_eval_depth(args: argparse.Namespace) -> int:
 
 def _finders(inputs: list[str], models: list[str] | None, conf: float, threads: int) -> dict:
     """One DroneFinder per input; ``models`` are ``rgb=PATH`` / ``rgbd=PATH`` overrides of the shipped ones."""
-    from .detector import Detector
-    from .drones import INPUTS, DroneConfig, DroneFinder, channels_of, default_model_path
+    from fastobstacle.detection.detector import Detector
+    from fastobstacle.detection.drones import INPUTS, DroneConfig, DroneFinder, channels_of, default_model_path
 
     paths = {3: default_model_path(3), 4: default_model_path(4)}
     for item in models or []:
@@ -313,7 +314,8 @@ def _finders(inputs: list[str], models: list[str] | None, conf: float, threads: 
 
 
 def _cmd_eval_detect(args: argparse.Namespace) -> int:
-    from .eval_detect import evaluate_inputs, format_table, load_drone_set, recall_plot, write_report
+    from fastobstacle.eval.detect import evaluate_inputs, format_table, recall_plot, write_report
+    from fastobstacle.io.drone_set import load_drone_set
 
     ds = load_drone_set(args.data, max_images=args.max_images)
     finders = _finders(args.inputs, args.models, args.conf, args.threads)
@@ -339,11 +341,11 @@ def _cmd_eval_detect(args: argparse.Namespace) -> int:
 
 
 def _cmd_detect_drones(args: argparse.Namespace) -> int:
-    from .drones import LABELS
-    from .samples import load_drone_frames
+    from fastobstacle.detection.drones import LABELS
+    from fastobstacle.io.samples import load_drone_frames
 
     if args.data is not None:
-        from .eval_detect import load_drone_set
+        from fastobstacle.io.drone_set import load_drone_set
 
         ds = load_drone_set(args.data, max_images=args.max_images)
         frames = [(f.name, f.rgb, f.points, f.boxes) for f in ds.frames]
@@ -382,7 +384,7 @@ def _cmd_detect_drones(args: argparse.Namespace) -> int:
 
 
 def _cmd_darknet2onnx(args: argparse.Namespace) -> int:
-    from . import darknet
+    from fastobstacle.detection import darknet
 
     net = darknet.to_onnx(args.cfg, args.weights, args.out, names=args.names, fuse_bn=not args.keep_batchnorm)
     print(f"wrote {args.out}: input images [batch, {net.channels}, {net.height}, {net.width}] (RGB / 255"
@@ -390,8 +392,8 @@ def _cmd_darknet2onnx(args: argparse.Namespace) -> int:
           f"(cx, cy, w, h in input pixels, objectness, {net.num_classes} class probabilities) from "
           f"{len(net.heads)} YOLO heads")
 def _cmd_lidar_view(args: argparse.Namespace) -> int:
-    from .formats.kitti import load_kitti_frame
-    from .lidar_view import lidar_view
+    from fastobstacle.io.formats.kitti import load_kitti_frame
+    from fastobstacle.viz.lidar_view import lidar_view
 
     frame = load_kitti_frame(*args.paths, frame=args.frame, cam=args.cam)
     if frame.image is None:
@@ -411,8 +413,12 @@ def _cmd_lidar_view(args: argparse.Namespace) -> int:
 def _cmd_fly(args: argparse.Namespace) -> int:
     from dataclasses import replace as _replace
 
-    from . import fly as fl
-    from .pipeline import SafetyConfig
+    from fastobstacle.runtime.closed_loop import FlyConfig, Scenario, SimSession, scenarios, summarize
+
+    from fastobstacle.runtime.manual import fly_tello, gui_available
+
+    from fastobstacle.runtime.soak import soak
+    from fastobstacle.runtime.pipeline.safety import SafetyConfig
 
     modes = [m for m in ("sim", "tello", "soak") if getattr(args, m)]
     if len(modes) != 1:
@@ -420,12 +426,12 @@ def _cmd_fly(args: argparse.Namespace) -> int:
     safety = SafetyConfig(on_obstacle=args.on_obstacle, enabled=not args.no_safety)
     if args.tello:
         print("fly --tello: connecting to the drone at 192.168.10.1 (its Wi-Fi must be joined)")
-        ok, why = fl.gui_available()
+        ok, why = gui_available()
         headless = args.headless or not ok
         if not ok and not args.headless:
             print(f"fly --tello: {why}; flying headless (take-off, forward rc {args.forward} for {args.duration} s "
                   "under the safety policy, land; Ctrl-C lands)")
-        res = fl.fly_tello(out=args.out, preset=args.preset, stop_distance=args.stop_distance, safety=safety,
+        res = fly_tello(out=args.out, preset=args.preset, stop_distance=args.stop_distance, safety=safety,
                            headless=headless, forward=args.forward, duration_s=args.duration, threads=args.threads,
                            motion_cue=not args.no_motion_cue)
         print(json.dumps(res, indent=1, default=str))
@@ -438,33 +444,33 @@ def _cmd_fly(args: argparse.Namespace) -> int:
             bar.set_postfix(rss_mb=sample["rss_mb"], traced_mb=sample["traced_mb"])
             bar.refresh()
 
-        res = fl.soak(args.soak, out=args.out, perception=args.soak_perception, threads=args.threads, progress=tick)
+        res = soak(args.soak, out=args.out, perception=args.soak_perception, threads=args.threads, progress=tick)
         bar.close()
         print(json.dumps({k: v for k, v in res.items() if k != "samples"}, indent=1))
         if args.json:
             args.json.parent.mkdir(parents=True, exist_ok=True)
             args.json.write_text(json.dumps(res, indent=1))
         return 0
-    cfg = fl.FlyConfig(speed=args.speed, perception=args.perception, preset=args.preset, stop_distance=args.stop_distance,
+    cfg = FlyConfig(speed=args.speed, perception=args.perception, preset=args.preset, stop_distance=args.stop_distance,
                        safety=safety, threads=args.threads, record_video=not args.no_video, motion_cue=not args.no_motion_cue)
     if args.scenario in ("static", "walls_windows", "any"):
         kinds = ("static", "walls_windows") if args.scenario == "any" else (args.scenario,)
-        scs = fl.scenarios(args.count, seed=args.seed, kinds=kinds, glass=args.glass)
+        scs = scenarios(args.count, seed=args.seed, kinds=kinds, glass=args.glass)
     else:
         kind, _, num = args.scenario.rpartition("-")
         if kind not in ("static", "walls_windows") or not num.isdigit():
             raise ValueError(f"--scenario: expected static, walls_windows, any or a name like static-2, got {args.scenario!r}")
-        from .sim import make_flight
+        from fastobstacle.sim import make_flight
 
         f = make_flight(kind, int(num))
-        scs = [fl.Scenario(args.scenario, kind, int(num), f.scene, tuple(float(v) for v in f.trajectory.positions[0]))]
+        scs = [Scenario(args.scenario, kind, int(num), f.scene, tuple(float(v) for v in f.trajectory.positions[0]))]
     policies = [True, False] if args.both else [not args.no_safety]
     results = []
-    with fl.SimSession(cfg) as session:
+    with SimSession(cfg) as session:
         for sc in tqdm(scs, desc="fly --sim", unit="scenario"):
             for on in policies:
                 results.append(session.run(sc, safety=on, out=args.out))
-    summary = fl.summarize(results)
+    summary = summarize(results)
     print(f"{'scenario':<20} {'policy':<6} {'outcome':<9} {'ahead m':>8} {'clear m':>8} {'confirm s':>9} "
           f"{'ahead@conf':>10} {'latency ms':>10}")
     for r in results:
@@ -486,7 +492,7 @@ def _cmd_fly(args: argparse.Namespace) -> int:
 
 
 def _cmd_eval_flights(args: argparse.Namespace) -> int:
-    from . import eval_flights as ef
+    from fastobstacle.eval import flights as ef
 
     counts = dict(ef.COUNTS)
     if args.per_category is not None:
@@ -552,7 +558,7 @@ def build_parser() -> argparse.ArgumentParser:
     ed.add_argument("--json", type=Path, default=None, help="write the results as JSON")
     ed.set_defaults(func=_cmd_eval_depth)
 
-    from .drones import INPUTS
+    from fastobstacle.detection.drones import INPUTS
 
     edd = evsub.add_parser("detect", help="drone detection on the thesis's five inputs beside its Tables 3.1/3.2",
                            description="Runs each input's whole path (LiDAR projection, densification, detector) over "

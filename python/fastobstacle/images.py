@@ -12,7 +12,7 @@ from typing import Literal
 
 import numpy as np
 
-from ._core import InvalidInputError
+from fastobstacle._core import InvalidInputError
 
 ColorOrder = Literal["rgb", "bgr"]
 COLOR_ORDERS = ("rgb", "bgr")

@@ -18,20 +18,17 @@ Rendering is headless: importing this package sets ``MUJOCO_GL=egl`` (or ``osmes
 installed) before it imports ``mujoco``, unless you set ``MUJOCO_GL`` yourself. Import it before ``mujoco``.
 """
 
-from . import _gl  # noqa: F401  (must run before anything imports mujoco)
-from .datasets import (CATEGORIES, Flight, Trajectory, depth_to_png, fly, make_flight, sparse_depth,  # noqa: E402
-                       write_approach_set, write_depth_set, write_drone_set, write_flights)
-from .generate import mover, random_free_pose, random_lights, random_obstacles, random_partition, random_room, random_scene  # noqa: E402
-from .geometry import TELLO_HFOV_DEG, CameraConfig, invert, rpy_matrix, transform  # noqa: E402
-from .labels import CorridorLabel, TargetLabel, box_corners, corridor, target_box  # noqa: E402
-from .lidar import Lidar, LidarConfig, LidarScan  # noqa: E402
-from .scene import (TARGET_BOX, Light, Obstacle, Opening, Part, Path, Room, Scene, box, build_mjcf, chair,  # noqa: E402
-                    field_test_box, pillar, quadrotor, shelf, table, tall_object, valley, wall)
-from .world import Frame, Poses, World  # noqa: E402
-from ..tello_sim import FakeTello, FakeTelloConfig  # noqa: E402  (the Tello SDK simulator lives beside the link)
+from fastobstacle.sim import _gl  # noqa: F401  (must run before anything imports mujoco)
+from fastobstacle.sim.datasets import CATEGORIES, Flight, Trajectory, depth_to_png, fly, make_flight, sparse_depth, write_approach_set, write_depth_set, write_drone_set, write_flights
+from fastobstacle.sim.generate import mover, random_free_pose, random_lights, random_obstacles, random_partition, random_room, random_scene  # noqa: E402
+from fastobstacle.sim.geometry import TELLO_HFOV_DEG, CameraConfig, invert, rpy_matrix, transform  # noqa: E402
+from fastobstacle.sim.labels import CorridorLabel, TargetLabel, box_corners, corridor, target_box  # noqa: E402
+from fastobstacle.sim.lidar import Lidar, LidarConfig, LidarScan  # noqa: E402
+from fastobstacle.sim.scene import TARGET_BOX, Light, Obstacle, Opening, Part, Path, Room, Scene, box, build_mjcf, chair, field_test_box, pillar, quadrotor, shelf, table, tall_object, valley, wall
+from fastobstacle.sim.world import Frame, Poses, World  # noqa: E402
 
 __all__ = [
-    "CATEGORIES", "TARGET_BOX", "TELLO_HFOV_DEG", "CameraConfig", "CorridorLabel", "FakeTello", "FakeTelloConfig",
+    "CATEGORIES", "TARGET_BOX", "TELLO_HFOV_DEG", "CameraConfig", "CorridorLabel", 
     "Flight", "Frame", "Lidar",
     "LidarConfig", "LidarScan", "Light", "Obstacle", "Opening", "Part", "Path", "Poses", "Room", "Scene",
     "TargetLabel", "Trajectory", "World", "box", "box_corners", "build_mjcf", "chair", "corridor", "depth_to_png",

@@ -26,15 +26,15 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .._core import InvalidInputError
-from ..projection import project_points
-from .generate import as_rng, footprint_discs, mover, random_free_pose, random_lights, random_obstacles, random_room, random_scene
-from .geometry import CameraConfig, apply
-from .labels import corridor, target_box
-from .lidar import Lidar, LidarConfig
-from .scene import Obstacle, Opening, Room, Scene, field_test_box, quadrotor, table, tall_object, valley, wall
-from .textures import random_spec
-from .world import World
+from fastobstacle._core import InvalidInputError
+from fastobstacle.geometry.projection import project_points
+from fastobstacle.sim.generate import as_rng, footprint_discs, mover, random_free_pose, random_lights, random_obstacles, random_room, random_scene
+from fastobstacle.sim.geometry import CameraConfig, apply
+from fastobstacle.sim.labels import corridor, target_box
+from fastobstacle.sim.lidar import Lidar, LidarConfig
+from fastobstacle.sim.scene import Obstacle, Opening, Room, Scene, field_test_box, quadrotor, table, tall_object, valley, wall
+from fastobstacle.sim.textures import random_spec
+from fastobstacle.sim.world import World
 
 log = logging.getLogger("fastobstacle.sim")
 

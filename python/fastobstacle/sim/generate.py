@@ -11,9 +11,8 @@ import math
 
 import numpy as np
 
-from .scene import (Light, Obstacle, Opening, Part, Path, Room, Scene, box, chair, field_test_box, pillar, quadrotor,
-                    shelf, table, tall_object, valley, wall)
-from .textures import random_spec
+from fastobstacle.sim.scene import Light, Obstacle, Opening, Part, Path, Room, Scene, box, chair, field_test_box, pillar, quadrotor, shelf, table, tall_object, valley, wall
+from fastobstacle.sim.textures import random_spec
 
 
 def as_rng(seed: int | np.random.Generator) -> np.random.Generator:

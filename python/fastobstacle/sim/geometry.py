@@ -21,9 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._arrays import as_int, as_number
-from .._core import InvalidInputError
-from ..camera import TELLO_HFOV_DEG, Pinhole
+from fastobstacle._validate import as_int, as_number
+from fastobstacle._core import InvalidInputError
+from fastobstacle.geometry.camera import TELLO_HFOV_DEG, Pinhole
 
 #: MuJoCo camera frame from the optical frame (flip y and z).
 T_MJCAM_FROM_OPTICAL = np.diag([1.0, -1.0, -1.0, 1.0])

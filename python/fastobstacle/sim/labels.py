@@ -14,14 +14,14 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from . import _gl  # noqa: F401
+from fastobstacle.sim import _gl  # noqa: F401
 
 import mujoco  # noqa: E402
 
-from .._core import InvalidInputError  # noqa: E402
-from .geometry import apply, rot_z  # noqa: E402
-from .scene import TARGET_BOX  # noqa: E402
-from .world import Frame, World  # noqa: E402
+from fastobstacle._core import InvalidInputError  # noqa: E402
+from fastobstacle.sim.geometry import apply, rot_z  # noqa: E402
+from fastobstacle.sim.scene import TARGET_BOX  # noqa: E402
+from fastobstacle.sim.world import Frame, World  # noqa: E402
 
 
 @dataclass(frozen=True)

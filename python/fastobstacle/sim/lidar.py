@@ -18,13 +18,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _gl  # noqa: F401
+from fastobstacle.sim import _gl  # noqa: F401
 
 import mujoco  # noqa: E402
 
-from .._arrays import as_int, as_number  # noqa: E402
-from .._core import InvalidInputError  # noqa: E402
-from .world import GLASS_GROUP, Poses, World  # noqa: E402
+from fastobstacle._validate import as_int, as_number  # noqa: E402
+from fastobstacle._core import InvalidInputError  # noqa: E402
+from fastobstacle.sim.world import GLASS_GROUP, Poses, World  # noqa: E402
 
 _PRESETS = {
     # (channels, columns): vertical field of view of a common sensor with that beam count

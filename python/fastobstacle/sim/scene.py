@@ -16,9 +16,9 @@ from typing import Literal
 
 import numpy as np
 
-from .._core import InvalidInputError
-from . import textures
-from .geometry import CameraConfig, quat_from_matrix, rot_z
+from fastobstacle._core import InvalidInputError
+from fastobstacle.sim import textures
+from fastobstacle.sim.geometry import CameraConfig, quat_from_matrix, rot_z
 
 #: The box ground truth is drawn around (SPEC §5): length (x) × width (y) × height (z) of the target drone.
 TARGET_BOX = (0.6, 1.0, 0.3)

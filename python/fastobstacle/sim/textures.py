@@ -17,7 +17,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .._core import InvalidInputError
+from fastobstacle._core import InvalidInputError
 
 log = logging.getLogger("fastobstacle.sim")
 

@@ -13,14 +13,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import _gl  # noqa: F401  (chooses MUJOCO_GL before mujoco is imported)
+from fastobstacle.sim import _gl  # noqa: F401  (chooses MUJOCO_GL before mujoco is imported)
 
 import mujoco  # noqa: E402
 
-from .._core import InvalidInputError  # noqa: E402
-from .geometry import (R_BODY_FROM_OPTICAL, T_MJCAM_FROM_OPTICAL, CameraConfig, invert,  # noqa: E402
-                       quat_from_matrix, rpy_matrix, transform)
-from .scene import NON_OBSTACLES, GeomRecord, Scene, build_mjcf  # noqa: E402
+from fastobstacle._core import InvalidInputError  # noqa: E402
+from fastobstacle.sim.geometry import R_BODY_FROM_OPTICAL, T_MJCAM_FROM_OPTICAL, CameraConfig, invert, quat_from_matrix, rpy_matrix, transform
+from fastobstacle.sim.scene import NON_OBSTACLES, GeomRecord, Scene, build_mjcf  # noqa: E402
 
 log = logging.getLogger("fastobstacle.sim")
 

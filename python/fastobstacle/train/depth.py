@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..depth_io import find_rgbd_pairs
+from fastobstacle.io.depth_files import find_rgbd_pairs
 
 log = logging.getLogger(__name__)
 

@@ -31,7 +31,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .. import darknet
+from fastobstacle.detection import darknet
 
 log = logging.getLogger(__name__)
 
@@ -257,7 +257,7 @@ def load_set(data: Path, kind: str, size: tuple[int, int]) -> tuple[np.ndarray, 
     """
     from tqdm import tqdm
 
-    from ..drones import make_input
+    from fastobstacle.detection.drones import make_input
 
     w, h = size
     names = sorted(p.stem for p in (data / "images").glob("*.png"))

@@ -1,0 +1,251 @@
+"""Depth from one RGB frame: any ONNX depth model on onnxruntime, with its output encoding declared.
+
+Encodings (``output=``):
+
+=====================  =====================================================  ==========
+name                   network output ``y`` → depth                           metric
+=====================  =====================================================  ==========
+``"metric"``           metres = ``y · depth_scale``                           yes
+``"densedepth"``       DenseDepth (SPEC §3): ``y = 1000 / depth_cm``;          yes
+                       metres = ``clip(1000 / y, 10, 1000) / 100``
+``"inverse"``          metres = ``depth_scale / y``                           yes
+``"relative_inverse"`` MiDaS / Depth Anything: disparity up to scale and      no
+                       shift; depth = ``1 / (ŷ + 0.05)`` with ``ŷ`` the
+                       per-frame min–max normalised ``y`` (larger = farther)
+=====================  =====================================================  ==========
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Literal
+
+import cv2
+import numpy as np
+
+from fastobstacle._core import InvalidInputError
+from fastobstacle.images import as_color_image, resolve_color
+
+log = logging.getLogger(__name__)
+
+Encoding = Literal["metric", "densedepth", "inverse", "relative_inverse"]
+ENCODINGS = ("metric", "densedepth", "inverse", "relative_inverse")
+#: Share of non-positive outputs above which a positive encoding is declared wrong.
+MAX_NON_POSITIVE = 0.01
+DEFAULT_MODEL = "depth_default.onnx"
+
+
+@dataclass(frozen=True)
+class DepthResult:
+    """One frame's depth map and how long each stage took."""
+
+    #: Depth at the model's output resolution, float32; metres if ``metric`` (larger = farther always).
+    depth: np.ndarray
+    #: Whether ``depth`` is in metres (False for relative encodings).
+    metric: bool
+    #: Milliseconds: preprocess (colour, resize, normalise), inference, postprocess (decode), total.
+    timings_ms: dict[str, float] = field(default_factory=dict)
+
+    def plot(self) -> np.ndarray:
+        """The depth in the JET colour map, BGR."""
+        from fastobstacle.viz.panels import depth_to_jet
+
+        return depth_to_jet(self.depth)
+
+
+def decode(y: np.ndarray, encoding: str, depth_scale: float = 1.0) -> np.ndarray:
+    """Network output → depth (larger = farther), float32. See the module docstring for each encoding."""
+    y = y.astype(np.float32, copy=False)
+    if encoding == "metric":
+        return y * np.float32(depth_scale)
+    if encoding == "densedepth":
+        with np.errstate(divide="ignore"):
+            return np.clip(np.float32(1000.0) / y, 10.0, 1000.0) / np.float32(100.0)
+    if encoding == "inverse":
+        with np.errstate(divide="ignore"):
+            return np.float32(depth_scale) / y
+    if encoding == "relative_inverse":
+        lo, hi = float(y.min()), float(y.max())
+        yn = (y - lo) / (hi - lo) if hi > lo else np.zeros_like(y)
+        return (1.0 / (yn + np.float32(0.05))).astype(np.float32)
+    raise InvalidInputError(f"output: expected one of {', '.join(ENCODINGS)}, got {encoding!r}")
+
+
+class DepthModel:
+    """An ONNX depth network with its preprocessing and output encoding. Build with :meth:`from_onnx` or
+    :meth:`default`; call :meth:`predict` per frame."""
+
+    def __init__(self, session, *, input_name: str, output_name: str, layout: str, input_size: tuple[int, int],
+                 color: str, mean: tuple[float, float, float], std: tuple[float, float, float], output: str,
+                 depth_scale: float, source: str) -> None:
+        self._session = session
+        self._input_name = input_name
+        self._output_name = output_name
+        self.layout = layout
+        self.input_size = input_size
+        self.color = color
+        self.mean = np.asarray(mean, np.float32)
+        self.std = np.asarray(std, np.float32)
+        self.output = output
+        self.depth_scale = float(depth_scale)
+        self.source = source
+
+    def __repr__(self) -> str:
+        return (f"DepthModel({self.source!r}, input_size={self.input_size}, layout={self.layout!r}, "
+                f"color={self.color!r}, output={self.output!r})")
+
+    @property
+    def metric(self) -> bool:
+        return self.output != "relative_inverse"
+
+    @classmethod
+    def from_onnx(cls, path: str | Path, *, input_size: tuple[int, int] | None = None, color: str = "rgb",
+                  mean: tuple[float, float, float] = (0.0, 0.0, 0.0), std: tuple[float, float, float] = (1.0, 1.0, 1.0),
+                  output: Encoding = "metric", output_name: str | None = None, depth_scale: float = 1.0,
+                  providers: list[str] | None = None, threads: int | None = None) -> DepthModel:
+        """Loads an ONNX depth model.
+
+        Args:
+            path: the ``.onnx`` file.
+            input_size: (height, width) the network takes; read from the model when its input is fixed.
+            color: channel order the network was trained on, ``"rgb"`` or ``"bgr"``.
+            mean, std: per-channel normalisation applied to pixels scaled to [0, 1], in the network's order.
+            output: the output encoding (module docstring).
+            output_name: which output to read when the model has several.
+            depth_scale: multiplier for ``"metric"`` and numerator for ``"inverse"``.
+            providers: onnxruntime execution providers (default: CPU).
+            threads: intra-op threads (default: onnxruntime's choice).
+        """
+        import onnxruntime as ort
+
+        if output not in ENCODINGS:
+            raise InvalidInputError(f"output: expected one of {', '.join(ENCODINGS)}, got {output!r}")
+        if color not in ("rgb", "bgr"):
+            raise InvalidInputError(f"color: expected 'rgb' or 'bgr', got {color!r}")
+        for name, v in (("mean", mean), ("std", std)):
+            if len(v) != 3:
+                raise InvalidInputError(f"{name}: expected 3 values, got {v!r}")
+        if any(s == 0 for s in std):
+            raise InvalidInputError(f"std: must not contain 0, got {std!r}")
+        p = Path(path)
+        if not p.is_file():
+            raise InvalidInputError(f"path: no model file at {p}")
+        opts = ort.SessionOptions()
+        if threads is not None:
+            if int(threads) < 1:
+                raise InvalidInputError(f"threads: must be ≥ 1, got {threads}")
+            opts.intra_op_num_threads = int(threads)
+            opts.inter_op_num_threads = 1
+        opts.log_severity_level = 3
+        try:
+            sess = ort.InferenceSession(str(p), sess_options=opts, providers=providers or ["CPUExecutionProvider"])
+        except Exception as exc:  # onnxruntime raises its own types for unreadable models
+            raise InvalidInputError(f"path: {p} is not a loadable ONNX model ({exc})") from None
+
+        inputs = sess.get_inputs()
+        if len(inputs) != 1:
+            raise InvalidInputError(f"model: expected one image input, found {len(inputs)}: {[i.name for i in inputs]}")
+        shape = list(inputs[0].shape)
+        if len(shape) != 4:
+            raise InvalidInputError(f"model: input {inputs[0].name!r} has shape {shape}; expected a 4-D image batch (NCHW or NHWC)")
+        if shape[1] == 3:
+            layout, spatial = "nchw", shape[2:4]
+        elif shape[3] == 3:
+            layout, spatial = "nhwc", shape[1:3]
+        else:
+            raise InvalidInputError(f"model: input shape {shape} has no 3-channel axis; a depth model takes an RGB image")
+        fixed = tuple(int(s) if isinstance(s, int) else None for s in spatial)
+        if input_size is None:
+            if None in fixed:
+                raise InvalidInputError(f"input_size: the model's input {shape} has free spatial dimensions; give input_size=(height, width)")
+            input_size = fixed  # type: ignore[assignment]
+        input_size = (int(input_size[0]), int(input_size[1]))
+        for want, got in zip(fixed, input_size):
+            if want is not None and want != got:
+                raise InvalidInputError(f"input_size: the model takes {fixed[0]}×{fixed[1]}, got {input_size[0]}×{input_size[1]}")
+        if "float" not in inputs[0].type:
+            raise InvalidInputError(f"model: input type {inputs[0].type}; expected a float tensor")
+
+        outputs = sess.get_outputs()
+        names = [o.name for o in outputs]
+        if output_name is None:
+            if len(outputs) != 1:
+                raise InvalidInputError(f"output_name: the model has outputs {names}; say which one is depth")
+            output_name = names[0]
+        elif output_name not in names:
+            raise InvalidInputError(f"output_name: {output_name!r} is not one of the model's outputs {names}")
+        oshape = next(o.shape for o in outputs if o.name == output_name)
+        if not (len(oshape) == 2 or (len(oshape) in (3, 4) and sum(1 for s in oshape[:-2] if s not in (1, None) and not isinstance(s, str)) == 0)):
+            raise InvalidInputError(f"model: output {output_name!r} has shape {oshape}; expected one depth map (…×1×H×W)")
+        log.debug("loaded %s: input %s %s, output %s %s", p, shape, layout, output_name, oshape)
+        return cls(sess, input_name=inputs[0].name, output_name=output_name, layout=layout, input_size=input_size,
+                   color=color, mean=tuple(mean), std=tuple(std), output=output, depth_scale=depth_scale, source=str(p))
+
+    @classmethod
+    def default(cls, *, threads: int | None = 2, providers: list[str] | None = None) -> DepthModel:
+        """The depth model shipped in the package (trained by ``fastobstacle.train.depth``; see MODEL_CARD)."""
+        meta = default_model_metadata()
+        path = default_model_path()
+        if not path.is_file():
+            raise InvalidInputError(f"the default depth model is missing from the installation ({path})")
+        return cls.from_onnx(path, input_size=tuple(meta["input_size"]), color=meta["color"], mean=tuple(meta["mean"]),
+                             std=tuple(meta["std"]), output=meta["output"], threads=threads, providers=providers)
+
+    def preprocess(self, image: np.ndarray, color: str | None = None) -> np.ndarray:
+        """Image → the network's input tensor (1×3×H×W or 1×H×W×3 float32)."""
+        order = resolve_color(image, color)
+        arr = as_color_image(image)
+        h, w = self.input_size
+        if arr.shape[:2] != (h, w):
+            # INTER_AREA when shrinking (no aliasing), bilinear when enlarging.
+            shrink = arr.shape[0] > h and arr.shape[1] > w
+            arr = cv2.resize(arr, (w, h), interpolation=cv2.INTER_AREA if shrink else cv2.INTER_LINEAR)
+        if order != self.color:
+            arr = arr[..., ::-1]
+        x = arr.astype(np.float32) * np.float32(1 / 255) if arr.dtype == np.uint8 else arr.astype(np.float32, copy=False)
+        x = (x - self.mean) / self.std
+        x = x.transpose(2, 0, 1)[None] if self.layout == "nchw" else x[None]
+        return np.ascontiguousarray(x, dtype=np.float32)
+
+    def predict(self, image: np.ndarray, *, color: str | None = None) -> DepthResult:
+        """Depth of one H×W×3 frame (uint8, or float32 in [0, 1]). ``color`` says its channel order unless
+        the array is a :class:`fastobstacle.images.ColorImage`; the model's own order is converted to."""
+        t0 = time.perf_counter()
+        x = self.preprocess(image, color)
+        t1 = time.perf_counter()
+        (y,) = self._session.run([self._output_name], {self._input_name: x})
+        t2 = time.perf_counter()
+        y = np.asarray(y)
+        y = y.reshape(y.shape[-2:])
+        if not np.isfinite(y).all():
+            raise InvalidInputError(f"model: output {self._output_name!r} contains NaN or inf; the model does not fit "
+                                    f"the declared encoding {self.output!r} or the input preprocessing")
+        if self.output != "relative_inverse":
+            bad = float((y <= 0).mean())
+            if bad > MAX_NON_POSITIVE:
+                raise InvalidInputError(f"output: encoding {self.output!r} needs positive network outputs, but "
+                                        f"{bad:.0%} are ≤ 0 (min {float(y.min()):g}); is it a relative or "
+                                        f"log-depth model?")
+        depth = decode(y, self.output, self.depth_scale)
+        t3 = time.perf_counter()
+        ms = lambda a, b: (b - a) * 1e3  # noqa: E731
+        return DepthResult(depth=depth, metric=self.metric,
+                           timings_ms={"preprocess": ms(t0, t1), "inference": ms(t1, t2), "postprocess": ms(t2, t3), "total": ms(t0, t3)})
+
+
+def default_model_path() -> Path:
+    return Path(str(resources.files("fastobstacle") / "models" / DEFAULT_MODEL))
+
+
+def default_model_metadata() -> dict:
+    """Preprocessing and encoding of the shipped model, stored beside it as JSON."""
+    import json
+
+    p = default_model_path().with_suffix(".json")
+    if not p.is_file():
+        raise InvalidInputError(f"the default depth model's metadata is missing from the installation ({p})")
+    return json.loads(p.read_text())

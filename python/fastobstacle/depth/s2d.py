@@ -1,0 +1,123 @@
+"""Sparse-to-Dense: a small CNN that turns RGB + sparse LiDAR depth into dense depth (SPEC §5), on onnxruntime.
+
+The shipped model (``models/s2d.onnx``, trained by :mod:`fastobstacle.train.s2d` on the simulated drone set)
+is fully convolutional; any image size works (it is padded to a multiple of 8 and cropped back). Usually
+reached through :func:`fastobstacle.densify`::
+
+    dense = fo.densify(sparse, "s2d", rgb=rgb)                 # the thesis's Sparse-to-Dense input
+    kept = fo.densify(sparse, "s2d_filtered", rgb=rgb)         # ... kept only within 3 px of a sample
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import threading
+import time
+from importlib import resources
+from os import PathLike
+from pathlib import Path
+from typing import Any, Union
+
+import numpy as np
+
+from fastobstacle._validate import as_int
+from fastobstacle._core import InvalidInputError
+from fastobstacle.images import as_rgb_u8
+
+log = logging.getLogger(__name__)
+
+DEFAULT_MODEL = "s2d.onnx"
+#: The network's depth unit: it reads sparse depth / DEPTH_SCALE and predicts depth / DEPTH_SCALE (metres).
+DEPTH_SCALE = 10.0
+_MULTIPLE = 8  # three stride-2 stages
+
+
+def default_model_path() -> Path:
+    return Path(str(resources.files("fastobstacle") / "models" / DEFAULT_MODEL))
+
+
+class SparseToDense:
+    """The Sparse-to-Dense network on onnxruntime. Safe to share between threads (onnxruntime sessions are)."""
+
+    def __init__(self, session: Any, *, depth_scale: float = DEPTH_SCALE) -> None:
+        self.session = session
+        self.depth_scale = float(depth_scale)
+        self._input = session.get_inputs()[0].name
+        shape = session.get_inputs()[0].shape
+        if len(shape) != 4 or shape[1] != 5:
+            raise InvalidInputError(f"path: expected a model with input [B, 5, H, W] (RGB, depth, mask), got {shape}")
+
+    def __repr__(self) -> str:
+        return f"SparseToDense(depth_scale={self.depth_scale})"
+
+    @classmethod
+    def from_onnx(cls, path: Union[str, PathLike], *, threads: int | None = 2,
+                  providers: list[str] | None = None) -> SparseToDense:
+        """Loads a model; its depth scale comes from the JSON file beside it if there is one."""
+        import onnxruntime as ort
+
+        p = Path(path)
+        if not p.is_file():
+            raise FileNotFoundError(f"path: no ONNX model at {p}")
+        opts = ort.SessionOptions()
+        if threads is not None:
+            if as_int(threads, "threads") < 1:
+                raise InvalidInputError(f"threads: must be ≥ 1, got {threads}")
+            opts.intra_op_num_threads = int(threads)
+        # the detector runs right after this model: threads left spinning here would steal its cores
+        opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
+        scale = DEPTH_SCALE
+        meta = p.with_suffix(".json")
+        if meta.is_file():
+            scale = float(json.loads(meta.read_text()).get("depth_scale", DEPTH_SCALE))
+        session = ort.InferenceSession(str(p), sess_options=opts, providers=providers or ["CPUExecutionProvider"])
+        return cls(session, depth_scale=scale)
+
+    @classmethod
+    def default(cls, *, threads: int | None = 2) -> SparseToDense:
+        """The shipped model."""
+        return cls.from_onnx(default_model_path(), threads=threads)
+
+    def predict(self, rgb: np.ndarray, sparse: np.ndarray, sample_mask: np.ndarray | None = None) -> np.ndarray:
+        """Dense float32 (H, W) depth in metres from ``rgb`` (H, W, 3) uint8 **RGB order** and ``sparse``
+        (H, W) metres, 0 = no sample (or ``sample_mask`` says which pixels are samples)."""
+        img = as_rgb_u8(rgb, "rgb")
+        d = np.asarray(sparse)
+        if not isinstance(sparse, np.ndarray) or d.dtype not in (np.float32, np.float64):
+            raise TypeError(f"sparse: expected a float32/float64 NumPy array, got "
+                            f"{getattr(sparse, 'dtype', type(sparse).__name__)}")
+        if d.shape != img.shape[:2]:
+            raise InvalidInputError(f"sparse: expected shape {img.shape[:2]} (that of rgb), got {d.shape}")
+        if img.shape[0] < 1 or img.shape[1] < 1:
+            raise InvalidInputError(f"rgb: is empty (shape {img.shape})")
+        with np.errstate(invalid="ignore"):
+            mask = (np.isfinite(d) & (d > 0)) if sample_mask is None else np.asarray(sample_mask).astype(bool)
+        if mask.shape != d.shape:
+            raise InvalidInputError(f"sample_mask: expected shape {d.shape}, got {mask.shape}")
+        h, w = d.shape
+        ph, pw = -h % _MULTIPLE, -w % _MULTIPLE
+        x = np.zeros((1, 5, h + ph, w + pw), np.float32)
+        x[0, :3, :h, :w] = img.transpose(2, 0, 1) * np.float32(1 / 255)
+        x[0, 3, :h, :w] = np.where(mask, d, 0) / self.depth_scale
+        x[0, 4, :h, :w] = mask
+        if ph or pw:
+            # edge-replicate the colour into the padding (zeros there would look like a black border)
+            x[0, :3] = np.pad(x[0, :3, :h, :w], ((0, 0), (0, ph), (0, pw)), mode="edge")
+        t0 = time.perf_counter()
+        y = self.session.run(None, {self._input: x})[0]
+        log.debug("s2d %dx%d in %.1f ms", w, h, (time.perf_counter() - t0) * 1e3)
+        return np.ascontiguousarray(y[0, 0, :h, :w] * np.float32(self.depth_scale), dtype=np.float32)
+
+
+_default: SparseToDense | None = None
+_lock = threading.Lock()
+
+
+def default_model() -> SparseToDense:
+    """The shipped model, loaded once per process (two onnxruntime threads)."""
+    global _default
+    with _lock:
+        if _default is None:
+            _default = SparseToDense.default()
+        return _default

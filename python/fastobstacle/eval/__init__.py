@@ -1,0 +1,36 @@
+"""Benchmark runners (depth, drone detection, SPEC §8's flights); the metrics live in their domains.
+"""
+
+from fastobstacle._lazy import attach
+
+_EXPORTS = {
+    "depth": ".depth",
+    "evaluate": ".depth",
+    "baselines": ".depth",
+    "format_table": ".depth",
+    "write_json": ".depth",
+    "detect": ".detect",
+    "DISTANCE_BINS": ".detect",
+    "THESIS": ".detect",
+    "DroneSet": ".detect",
+    "Frame": ".detect",
+    "evaluate_inputs": ".detect",
+    "load_drone_set": ".detect",
+    "read_yolo_labels": ".detect",
+    "recall_plot": ".detect",
+    "write_report": ".detect",
+    "INPUTS": ".detect",
+    "flights": ".flights",
+    "COUNTS": ".flights",
+    "PAPER": ".flights",
+    "DEFAULT_MODES": ".flights",
+    "SOURCES": ".flights",
+    "FlightVerdict": ".flights",
+    "verdict": ".flights",
+    "flight_plan": ".flights",
+    "evaluate_flights": ".flights",
+    "confusion": ".flights",
+    "format_tables": ".flights",
+}
+
+__getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)

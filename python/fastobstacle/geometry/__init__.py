@@ -1,0 +1,26 @@
+"""Geometry below every domain: pinhole cameras, rigid transforms, LiDAR → image projection, boxes.
+"""
+
+from fastobstacle._lazy import attach
+
+_EXPORTS = {
+    "boxes": ".boxes",
+    "as_boxes": ".boxes",
+    "area": ".boxes",
+    "box_iou": ".boxes",
+    "nms": ".boxes",
+    "camera": ".camera",
+    "TELLO_HFOV_DEG": ".camera",
+    "Pinhole": ".camera",
+    "kitti_P_offset": ".camera",
+    "as_transform": ".camera",
+    "homogeneous": ".camera",
+    "compose": ".camera",
+    "invert": ".camera",
+    "projection": ".projection",
+    "Projection": ".projection",
+    "project_points": ".projection",
+    "project_points_numpy": ".projection",
+}
+
+__getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)

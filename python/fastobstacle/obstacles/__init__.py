@@ -1,0 +1,43 @@
+"""Is something in my path? Algorithm 1 (normalise, downscale, DBSCAN, nearest clusters, ROI) with its
+presets, the monocular detector (RGB → depth → Algorithm 1), the motion-parallax cue and their fusion.
+"""
+
+from fastobstacle._lazy import attach
+
+_EXPORTS = {
+    "algorithm1": ".algorithm1",
+    "ClusterStats": ".algorithm1",
+    "ObstacleResult": ".algorithm1",
+    "ObstacleDetector": ".algorithm1",
+    "config": ".config",
+    "REFERENCE_ROI": ".config",
+    "ObstacleConfig": ".config",
+    "PRESETS": ".config",
+    "PERCEPTIONS": ".config",
+    "CENTER_ROI": ".config",
+    "CENTER_ROI_THRESHOLD": ".config",
+    "PATH_ROI_THRESHOLD": ".config",
+    "obstacle_config": ".config",
+    "dbscan": ".dbscan",
+    "dbscan_grid": ".dbscan",
+    "fusion": ".fusion",
+    "monocular_perception": ".fusion",
+    "FusedDetail": ".fusion",
+    "forward_speed": ".fusion",
+    "fused_perception": ".fusion",
+    "link_perception": ".fusion",
+    "monocular": ".monocular",
+    "REFERENCE_DEPTH_SIZE": ".monocular",
+    "MonocularResult": ".monocular",
+    "MonocularObstacleDetector": ".monocular",
+    "parallax": ".parallax",
+    "ParallaxConfig": ".parallax",
+    "ParallaxResult": ".parallax",
+    "parallax_points": ".parallax",
+    "MotionParallax": ".parallax",
+    "roi": ".roi",
+    "Roi": ".roi",
+    "roi_fraction": ".roi",
+}
+
+__getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)

@@ -1,0 +1,33 @@
+"""The real-time loop: capture → perception → control, each in its own thread, the newest frame always wins.
+"""
+
+from fastobstacle._lazy import attach
+
+_EXPORTS = {
+    "debounce": ".debounce",
+    "DebounceConfig": ".debounce",
+    "Debouncer": ".debounce",
+    "debounce_events": ".debounce",
+    "loop": ".loop",
+    "Controller": ".loop",
+    "FrameRecord": ".loop",
+    "DEFAULT_HISTORY": ".loop",
+    "PipelineStats": ".loop",
+    "Pipeline": ".loop",
+    "mailbox": ".mailbox",
+    "Stamped": ".mailbox",
+    "LatestFrame": ".mailbox",
+    "safety": ".safety",
+    "ACTIONS": ".safety",
+    "SafetyConfig": ".safety",
+    "RC": ".safety",
+    "SafetyPolicy": ".safety",
+    "sources": ".sources",
+    "video_file_source": ".sources",
+    "camera_source": ".sources",
+    "image_folder_source": ".sources",
+    "array_source": ".sources",
+    "TelloSource": ".sources",
+}
+
+__getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)

@@ -1,0 +1,106 @@
+"""Frame sources for the loop: video files, cameras, image folders, arrays and the Tello."""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+import numpy as np
+from fastobstacle._core import InvalidInputError
+
+
+# --- frame sources --------------------------------------------------------------------------------------------
+
+def video_file_source(path: str | Path, *, realtime: bool = True) -> Iterator[tuple[np.ndarray, float]]:
+    """RGB frames of a video file, paced at its frame rate when ``realtime``."""
+    import cv2
+
+    cap = cv2.VideoCapture(str(path))
+    if not cap.isOpened():
+        raise InvalidInputError(f"path: cannot open video {path}")
+    fps = cap.get(cv2.CAP_PROP_FPS) or 30.0
+    t0 = time.monotonic()
+    k = 0
+    try:
+        while True:
+            ok, bgr = cap.read()
+            if not ok:
+                return
+            if realtime:
+                time.sleep(max(0.0, t0 + k / fps - time.monotonic()))
+            k += 1
+            yield np.ascontiguousarray(bgr[..., ::-1]), time.monotonic()
+    finally:
+        cap.release()
+
+
+def camera_source(index: int = 0) -> Iterator[tuple[np.ndarray, float]]:
+    """RGB frames of a local camera (OpenCV index)."""
+    import cv2
+
+    cap = cv2.VideoCapture(int(index))
+    if not cap.isOpened():
+        raise InvalidInputError(f"index: no camera {index}")
+    try:
+        while True:
+            ok, bgr = cap.read()
+            if not ok:
+                return
+            yield np.ascontiguousarray(bgr[..., ::-1]), time.monotonic()
+    finally:
+        cap.release()
+
+
+def image_folder_source(folder: str | Path, *, fps: float = 10.0, realtime: bool = True) -> Iterator[tuple[np.ndarray, float]]:
+    """RGB frames of the images in a folder, in name order, at ``fps``."""
+    import cv2
+
+    files = sorted(p for p in Path(folder).iterdir() if p.suffix.lower() in (".png", ".jpg", ".jpeg"))
+    if not files:
+        raise InvalidInputError(f"folder: {folder} holds no .png or .jpg images")
+    t0 = time.monotonic()
+    for k, p in enumerate(files):
+        if realtime:
+            time.sleep(max(0.0, t0 + k / fps - time.monotonic()))
+        bgr = cv2.imread(str(p), cv2.IMREAD_COLOR)
+        if bgr is None:
+            raise InvalidInputError(f"folder: cannot read {p}")
+        yield np.ascontiguousarray(bgr[..., ::-1]), time.monotonic()
+
+
+def array_source(frames: list[np.ndarray], *, fps: float = 30.0, realtime: bool = True) -> Iterator[tuple[np.ndarray, float]]:
+    """Frames from memory (RGB), at ``fps``."""
+    t0 = time.monotonic()
+    for k, f in enumerate(frames):
+        if realtime:
+            time.sleep(max(0.0, t0 + k / fps - time.monotonic()))
+        yield f, time.monotonic()
+
+
+class TelloSource:
+    """The newest frames of a :class:`fastobstacle.tello.TelloLink` (djitellopy's decoder thread behind it):
+    yields each new frame once, with the time the link first saw it. Iterating ends on :meth:`close`; a
+    silent stream just yields nothing (the pipeline's video-age check acts on that)."""
+
+    def __init__(self, link: Any, *, poll_s: float = 0.004) -> None:
+        if not callable(getattr(link, "frame", None)):
+            raise InvalidInputError(f"link: expected a TelloLink (with frame()), got {type(link).__name__}")
+        if not (isinstance(poll_s, (int, float)) and 0 < poll_s <= 1):
+            raise InvalidInputError(f"poll_s: expected seconds in (0, 1], got {poll_s!r}")
+        self.link, self.poll_s = link, float(poll_s)
+        self._closed = threading.Event()
+
+    def __iter__(self) -> Iterator[tuple[np.ndarray, float]]:
+        last = None
+        while not self._closed.is_set():
+            frame = self.link.frame()
+            if frame is not None and frame is not last:
+                last = frame
+                yield frame, time.monotonic()
+            else:
+                self._closed.wait(self.poll_s)
+
+    def close(self) -> None:
+        self._closed.set()
