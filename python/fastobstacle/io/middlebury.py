@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from fastobstacle._core import InvalidInputError
+from fastobstacle._extras import require
 
 #: Calibration of Middlebury 2014 "Motorcycle" (perfect rectification): focal length, baseline, x-offset of
 #: the principal points.
@@ -18,10 +19,7 @@ def middlebury_motorcycle() -> tuple[np.ndarray, np.ndarray]:
     metres from the ground-truth disparity, ``f · B / (d + doffs)`` with the calibration above (f = 994.978 px,
     B = 193.001 mm, doffs = 31.086 px; ../shared/data/README.md), 2.1–5.0 m; pixels without disparity are
     NaN."""
-    try:
-        from skimage import data
-    except ImportError:  # pragma: no cover - depends on the environment
-        raise InvalidInputError("middlebury_motorcycle needs scikit-image (pip install 'fastobstacle[eval]')") from None
+    data = require("skimage.data", "middlebury_motorcycle", extra="eval")
     left, _right, disp = data.stereo_motorcycle()
     f = MOTORCYCLE_F_PX
     disp = np.asarray(disp, np.float64)

@@ -18,6 +18,10 @@ Rendering is headless: importing this package sets ``MUJOCO_GL=egl`` (or ``osmes
 installed) before it imports ``mujoco``, unless you set ``MUJOCO_GL`` yourself. Import it before ``mujoco``.
 """
 
+from fastobstacle._extras import ensure
+
+ensure("mujoco", "fastobstacle.sim")   # before anything else: a clear message instead of a failing import below
+
 from fastobstacle.sim import _gl  # noqa: F401  (must run before anything imports mujoco)
 from fastobstacle.sim.datasets import CATEGORIES, Flight, Trajectory, depth_to_png, fly, make_flight, sparse_depth, write_approach_set, write_depth_set, write_drone_set, write_flights
 from fastobstacle.sim.generate import mover, random_free_pose, random_lights, random_obstacles, random_partition, random_room, random_scene  # noqa: E402

@@ -18,6 +18,7 @@ import cv2
 import numpy as np
 
 from fastobstacle._core import InvalidInputError
+from fastobstacle._extras import require
 
 log = logging.getLogger("fastobstacle.sim")
 
@@ -86,14 +87,11 @@ def procedural(kind: str, seed: int, size: int = TEXTURE_SIZE) -> np.ndarray:
 
 @functools.lru_cache(maxsize=None)
 def _photo_base(name: str, size: int) -> np.ndarray:
-    try:
-        import skimage.data
-    except ImportError as exc:  # the sim extra brings it
-        raise ImportError("fastobstacle.sim needs scikit-image for photo textures: pip install 'fastobstacle[sim]'") from exc
+    skimage_data = require("skimage.data", "fastobstacle.sim's photo textures", extra="sim")
     # Refuse rather than let scikit-image fetch a file that is not in its package.
-    if not (Path(skimage.data.__file__).parent / _PHOTO_FILES[name]).is_file():
+    if not (Path(skimage_data.__file__).parent / _PHOTO_FILES[name]).is_file():
         raise FileNotFoundError(f"scikit-image's sample image {_PHOTO_FILES[name]!r} is not installed with the package")
-    img = np.asarray(getattr(skimage.data, name)())
+    img = np.asarray(getattr(skimage_data, name)())
     if img.ndim == 2:
         img = np.repeat(img[..., None], 3, axis=2)
     img = img[..., :3]

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fastobstacle._extras import require
 from fastobstacle.io.depth_files import find_rgbd_pairs
 
 log = logging.getLogger(__name__)
@@ -35,11 +36,7 @@ MIN_DEPTH_CM, MAX_DEPTH_CM = 10.0, 1000.0
 
 
 def _torch():
-    try:
-        import torch
-    except ImportError:  # pragma: no cover - depends on the environment
-        raise SystemExit("training needs PyTorch: pip install 'fastobstacle[train]'") from None
-    return torch
+    return require("torch", "training", extra="train")
 
 
 def build_model(width: int = 16):

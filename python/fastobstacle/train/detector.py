@@ -31,6 +31,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from fastobstacle._extras import require
 from fastobstacle.detection import darknet
 
 log = logging.getLogger(__name__)
@@ -41,11 +42,7 @@ DEPTH_INPUTS = ("raw", "inpaint", "s2d", "s2d_filtered")
 
 
 def _torch():
-    try:
-        import torch
-    except ImportError:  # pragma: no cover - depends on the environment
-        raise SystemExit("training needs PyTorch: pip install 'fastobstacle[train]'") from None
-    return torch
+    return require("torch", "training", extra="train")
 
 
 # --------------------------------------------------------------------------------------- cfg → PyTorch

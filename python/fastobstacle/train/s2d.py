@@ -36,11 +36,7 @@ CROP = (128, 160)
 
 
 def _torch():
-    try:
-        import torch
-    except ImportError:  # pragma: no cover - depends on the environment
-        raise SystemExit("training needs PyTorch: pip install 'fastobstacle[train]'") from None
-    return torch
+    return require("torch", "training", extra="train")
 
 
 def build_model():

@@ -1,0 +1,82 @@
+"""Optional extras: a missing one fails with an ImportError that names the extra to install."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+from fastobstacle._extras import EXTRAS, MissingExtraError, available, ensure, require
+
+# Run a snippet in a fresh interpreter where the named top-level modules cannot be imported.
+_BLOCK = """
+import sys, importlib.abc
+class _Block(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in {blocked!r}:
+            raise ModuleNotFoundError(f"No module named {{name!r}}", name=name)
+        return None
+sys.meta_path.insert(0, _Block())
+"""
+
+
+def run_without(blocked: set[str], code: str) -> subprocess.CompletedProcess:
+    script = _BLOCK.format(blocked=blocked) + textwrap.dedent(code)
+    return subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+
+
+def test_require_names_the_extra_and_the_pip_command():
+    with pytest.raises(MissingExtraError) as info:
+        require("fastobstacle_no_such_module", "the test", extra="sim")
+    err = info.value
+    assert isinstance(err, ImportError) and err.extra == "sim"
+    assert "the test needs fastobstacle_no_such_module" in str(err)
+    assert "pip install 'fastobstacle[sim]'" in str(err)
+
+
+def test_require_returns_the_module_when_installed():
+    import json
+
+    assert require("json", "the test", extra="sim") is json
+    assert available("json") and not available("fastobstacle_no_such_module")
+    ensure("json", "the test", extra="sim")   # no error
+
+
+def test_ensure_does_not_import(monkeypatch):
+    monkeypatch.delitem(sys.modules, "colorsys", raising=False)
+    ensure("colorsys", "the test", extra="sim")
+    assert "colorsys" not in sys.modules
+
+
+def test_every_extra_named_exists_in_pyproject():
+    import tomllib
+    from pathlib import Path
+
+    meta = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())
+    extras = meta["project"]["optional-dependencies"]
+    assert set(EXTRAS.values()) <= set(extras), set(EXTRAS.values()) - set(extras)
+
+
+@pytest.mark.parametrize("blocked, code, extra", [
+    ({"mujoco"}, "import fastobstacle.sim", "sim"),
+    ({"torch"}, "from fastobstacle.train import depth; depth._torch()", "train"),
+    ({"skimage"}, "from fastobstacle.io.middlebury import middlebury_motorcycle; middlebury_motorcycle()", "eval"),
+])
+def test_a_missing_extra_says_which_to_install(blocked, code, extra):
+    done = run_without(blocked, code)
+    assert done.returncode != 0
+    assert "MissingExtraError" in done.stderr and f"pip install 'fastobstacle[{extra}]'" in done.stderr, done.stderr
+
+
+def test_import_fastobstacle_needs_no_extra_and_stays_light():
+    done = run_without({"mujoco", "torch", "skimage", "djitellopy", "av", "onnx"}, """
+        import sys
+        import fastobstacle as fo
+        heavy = [m for m in ("cv2", "onnxruntime", "mujoco") if m in sys.modules]
+        assert not heavy, heavy
+        fo.ObstacleConfig.reference()
+        print("ok")
+    """)
+    assert done.returncode == 0 and "ok" in done.stdout, done.stderr
