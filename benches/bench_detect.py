@@ -23,7 +23,8 @@ import cv2
 import numpy as np
 
 import fastobstacle as fo
-from fastobstacle.detection.drones import INPUTS, LABELS, MAX_DEPTH, default_model_path
+from fastobstacle._onnx import packaged
+from fastobstacle.detection.drones import INPUTS, LABELS, MAX_DEPTH, MODELS
 from fastobstacle.depth.s2d import default_model as s2d_model
 
 
@@ -91,7 +92,7 @@ def main() -> int:
     args = ap.parse_args()
     repeat = 2 if args.quick else args.repeat
     frames, cam, T, what = load_frames(args.data, args.frames)
-    dets = {c: fo.Detector.from_onnx(default_model_path(c), conf=0.2, letterbox=False, threads=2) for c in (3, 4)}
+    dets = {c: fo.Detector.from_onnx(packaged(MODELS[c]), conf=0.2, letterbox=False, threads=2) for c in (3, 4)}
     rows = []
     for kind in INPUTS:
         det = dets[3 if kind == "rgb" else 4]

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import fastobstacle as fo
+from fastobstacle._onnx import packaged
 from fastobstacle.detection import darknet
 from fastobstacle.detection import drones
 from fastobstacle.geometry.boxes import box_iou
@@ -21,6 +22,8 @@ from fastobstacle.io.drone_set import load_drone_set, read_yolo_labels
 from fastobstacle.io.samples import load_drone_frames
 
 MODELS = Path(fo.__file__).parent / "models"
+#: The shipped detectors' Darknet weights (from this project's own training, train/detector.py): test data only.
+WEIGHTS = Path(__file__).resolve().parent / "data"
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +73,7 @@ def test_one_network_description_for_both_detectors():
     b = (MODELS / "drone-tiny-rgbd.cfg").read_text().splitlines()
     assert [(x, y) for x, y in zip(a, b) if x != y] == [("channels=3", "channels=4")]
     for c in (3, 4):
-        det = fo.Detector.from_onnx(drones.default_model_path(c))
+        det = fo.Detector.from_onnx(packaged(drones.MODELS[c]))
         net = darknet.parse_network(MODELS / f"drone-tiny-{'rgb' if c == 3 else 'rgbd'}.cfg")
         assert det.config.channels == c == net.channels
         assert det.config.input_size == (net.height, net.width)
@@ -85,7 +88,7 @@ def test_shipped_onnx_is_the_converter_output_of_the_shipped_weights(tmp_path):
     for stem, c in (("drone-rgb", 3), ("drone-rgbd", 4)):
         cfg = MODELS / f"drone-tiny-{'rgb' if c == 3 else 'rgbd'}.cfg"
         out = tmp_path / f"{stem}.onnx"
-        darknet.to_onnx(cfg, MODELS / f"{stem}.weights", out, names=["drone"])
+        darknet.to_onnx(cfg, WEIGHTS / f"{stem}.weights", out, names=["drone"])
         ours = ort.InferenceSession(str(out), providers=["CPUExecutionProvider"])
         shipped = ort.InferenceSession(str(MODELS / f"{stem}.onnx"), providers=["CPUExecutionProvider"])
         a = ours.run(None, {"images": x[:, :c]})[0]
@@ -154,7 +157,7 @@ def test_finder_from_points_equals_finder_from_sparse(sample, frame):
 
 
 def test_finder_checks_channels_and_inputs(sample):
-    rgb_det = fo.Detector.from_onnx(drones.default_model_path(3), letterbox=False)
+    rgb_det = fo.Detector.from_onnx(packaged(drones.MODELS[3]), letterbox=False)
     with pytest.raises(fo.InvalidInputError, match="needs a 4-channel model"):
         fo.DroneFinder(rgb_det, fo.DroneConfig(input="inpaint"))
     with pytest.raises(fo.InvalidInputError, match="input"):

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 import fastobstacle as fo
-from fastobstacle.depth.s2d import SparseToDense, default_model, default_model_path
+from fastobstacle._onnx import packaged
+from fastobstacle.depth.s2d import SparseToDense, default_model
 from fastobstacle.io.samples import load_drone_frames
 
 
@@ -21,7 +22,7 @@ def frame():
 def test_shipped_model_is_small_and_fully_convolutional():
     import onnxruntime as ort
 
-    p = default_model_path()
+    p = packaged("s2d")
     assert p.is_file() and p.stat().st_size < 1e6
     shape = ort.InferenceSession(str(p), providers=["CPUExecutionProvider"]).get_inputs()[0].shape
     assert shape[1] == 5 and not isinstance(shape[2], int) and not isinstance(shape[3], int)

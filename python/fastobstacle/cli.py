@@ -297,9 +297,10 @@ def _cmd_eval_depth(args: argparse.Namespace) -> int:
 def _finders(inputs: list[str], models: list[str] | None, conf: float, threads: int) -> dict:
     """One DroneFinder per input; ``models`` are ``rgb=PATH`` / ``rgbd=PATH`` overrides of the shipped ones."""
     from fastobstacle.detection.detector import Detector
-    from fastobstacle.detection.drones import INPUTS, DroneConfig, DroneFinder, channels_of, default_model_path
+    from fastobstacle._onnx import packaged
+    from fastobstacle.detection.drones import INPUTS, MODELS, DroneConfig, DroneFinder, channels_of
 
-    paths = {3: default_model_path(3), 4: default_model_path(4)}
+    paths = {3: packaged(MODELS[3]), 4: packaged(MODELS[4])}
     for item in models or []:
         key, sep, value = item.partition("=")
         if not sep or key not in ("rgb", "rgbd"):

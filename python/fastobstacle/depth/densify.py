@@ -7,7 +7,7 @@ The thesis fed YOLOv3 four kinds of 4th channel; each is one call here::
     filtered  = fo.densify(sparse, "telea_filtered", radius=1, filter_radius=3)   # −1.0 far from samples
     s2d       = fo.densify(sparse, "s2d", rgb=rgb)              # the shipped Sparse-to-Dense CNN
     s2d_kept  = fo.densify(sparse, "s2d_filtered", rgb=rgb)     # ... kept within 3 px of a sample
-    x = fo.rgbd(rgb, inpainted, max_depth=80.0)                                      # (H, W, 4) uint8
+    x = fo.rgbd(rgb, inpainted)             # (H, W, 4) uint8, depth over [0, 20] m as the shipped RGB-D detector
 """
 
 from __future__ import annotations
@@ -189,7 +189,7 @@ def rgbd(
     rgb: np.ndarray,
     depth: np.ndarray,
     *,
-    max_depth: float = 80.0,
+    max_depth: float = 20.0,
     min_depth: float = 0.0,
     dtype: Literal["uint8", "float32"] = "uint8",
 ) -> np.ndarray:
@@ -209,7 +209,9 @@ def rgbd(
     Args:
         rgb: (H, W, 3) uint8 image.
         depth: (H, W) float32/float64 depth in metres.
-        max_depth: far end of the scale (> min_depth). KITTI-style default 80 m.
+        max_depth: far end of the scale (> min_depth). Default 20 m: the range the shipped RGB-D detector was
+            trained on (its ``fastobstacle.depth_max_m``, ``fastobstacle.drones.MAX_DEPTH``); KITTI-style
+            outdoor models commonly use 80 m.
     """
     img = np.asarray(rgb)
     if img.dtype != np.uint8:

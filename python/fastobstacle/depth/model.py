@@ -20,13 +20,13 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Literal
 
 import cv2
 import numpy as np
 
+from fastobstacle import _onnx
 from fastobstacle._core import InvalidInputError
 from fastobstacle.images import as_color_image, resolve_color
 
@@ -36,7 +36,6 @@ Encoding = Literal["metric", "densedepth", "inverse", "relative_inverse"]
 ENCODINGS = ("metric", "densedepth", "inverse", "relative_inverse")
 #: Share of non-positive outputs above which a positive encoding is declared wrong.
 MAX_NON_POSITIVE = 0.01
-DEFAULT_MODEL = "depth_default.onnx"
 
 
 @dataclass(frozen=True)
@@ -103,25 +102,45 @@ class DepthModel:
         return self.output != "relative_inverse"
 
     @classmethod
-    def from_onnx(cls, path: str | Path, *, input_size: tuple[int, int] | None = None, color: str = "rgb",
-                  mean: tuple[float, float, float] = (0.0, 0.0, 0.0), std: tuple[float, float, float] = (1.0, 1.0, 1.0),
-                  output: Encoding = "metric", output_name: str | None = None, depth_scale: float = 1.0,
-                  providers: list[str] | None = None, threads: int | None = None) -> DepthModel:
+    def from_onnx(cls, path: str | Path, *, input_size: tuple[int, int] | None = None, color: str | None = None,
+                  mean: tuple[float, float, float] | None = None, std: tuple[float, float, float] | None = None,
+                  output: Encoding | None = None, output_name: str | None = None, depth_scale: float | None = None,
+                  providers: list[str] | None = None, threads: int | None = None,
+                  spinning: bool = True) -> DepthModel:
         """Loads an ONNX depth model.
+
+        Every preprocessing and encoding argument left at ``None`` comes from the model's own contract
+        (its ``fastobstacle.*`` metadata, :mod:`fastobstacle._onnx`), else from the default named below; an
+        explicit argument wins, with a logged warning when it contradicts the model's record.
 
         Args:
             path: the ``.onnx`` file.
             input_size: (height, width) the network takes; read from the model when its input is fixed.
-            color: channel order the network was trained on, ``"rgb"`` or ``"bgr"``.
-            mean, std: per-channel normalisation applied to pixels scaled to [0, 1], in the network's order.
-            output: the output encoding (module docstring).
+            color: channel order the network was trained on, ``"rgb"`` (default) or ``"bgr"``.
+            mean, std: per-channel normalisation applied to pixels scaled to [0, 1], in the network's order
+                (default 0 and 1).
+            output: the output encoding (module docstring; default ``"metric"``).
             output_name: which output to read when the model has several.
-            depth_scale: multiplier for ``"metric"`` and numerator for ``"inverse"``.
+            depth_scale: multiplier for ``"metric"`` and numerator for ``"inverse"`` (default 1).
             providers: onnxruntime execution providers (default: CPU).
             threads: intra-op threads (default: onnxruntime's choice).
+            spinning: idle onnxruntime threads spin (:func:`fastobstacle._onnx.session`).
         """
-        import onnxruntime as ort
-
+        sess = _onnx.session(path, threads=threads, providers=providers, spinning=spinning)
+        p = Path(path)
+        c = _onnx.contract_of(sess)
+        _onnx.check_task(c, "depth", str(p))
+        src = str(p)
+        if c.input_scale is not None and abs(c.input_scale - 1 / 255) > 1e-9:
+            raise InvalidInputError(f"model: {src} records input_scale {c.input_scale}; DepthModel feeds pixels / 255")
+        vec = lambda a, b: len(a) == len(b) and all(abs(float(x) - float(y)) < 1e-9 for x, y in zip(a, b))  # noqa: E731
+        color = _onnx.resolve("color", color, c.input_color, "rgb", source=src, key=_onnx.KEYS["input_color"][0])
+        mean = _onnx.resolve("mean", mean, c.mean, (0.0, 0.0, 0.0), source=src, same=vec)
+        std = _onnx.resolve("std", std, c.std, (1.0, 1.0, 1.0), source=src, same=vec)
+        output = _onnx.resolve("output", output, c.output, "metric", source=src)
+        depth_scale = _onnx.resolve("depth_scale", depth_scale, c.depth_scale, 1.0, source=src)
+        if input_size is not None and c.input_size is not None:
+            _onnx.resolve("input_size", tuple(int(v) for v in input_size), c.input_size, None, source=src)
         if output not in ENCODINGS:
             raise InvalidInputError(f"output: expected one of {', '.join(ENCODINGS)}, got {output!r}")
         if color not in ("rgb", "bgr"):
@@ -131,20 +150,6 @@ class DepthModel:
                 raise InvalidInputError(f"{name}: expected 3 values, got {v!r}")
         if any(s == 0 for s in std):
             raise InvalidInputError(f"std: must not contain 0, got {std!r}")
-        p = Path(path)
-        if not p.is_file():
-            raise InvalidInputError(f"path: no model file at {p}")
-        opts = ort.SessionOptions()
-        if threads is not None:
-            if int(threads) < 1:
-                raise InvalidInputError(f"threads: must be ≥ 1, got {threads}")
-            opts.intra_op_num_threads = int(threads)
-            opts.inter_op_num_threads = 1
-        opts.log_severity_level = 3
-        try:
-            sess = ort.InferenceSession(str(p), sess_options=opts, providers=providers or ["CPUExecutionProvider"])
-        except Exception as exc:  # onnxruntime raises its own types for unreadable models
-            raise InvalidInputError(f"path: {p} is not a loadable ONNX model ({exc})") from None
 
         inputs = sess.get_inputs()
         if len(inputs) != 1:
@@ -159,6 +164,8 @@ class DepthModel:
         else:
             raise InvalidInputError(f"model: input shape {shape} has no 3-channel axis; a depth model takes an RGB image")
         fixed = tuple(int(s) if isinstance(s, int) else None for s in spatial)
+        if input_size is None and c.input_size is not None:
+            input_size = c.input_size
         if input_size is None:
             if None in fixed:
                 raise InvalidInputError(f"input_size: the model's input {shape} has free spatial dimensions; give input_size=(height, width)")
@@ -187,13 +194,9 @@ class DepthModel:
 
     @classmethod
     def default(cls, *, threads: int | None = 2, providers: list[str] | None = None) -> DepthModel:
-        """The depth model shipped in the package (trained by ``fastobstacle.train.depth``; see MODEL_CARD)."""
-        meta = default_model_metadata()
-        path = default_model_path()
-        if not path.is_file():
-            raise InvalidInputError(f"the default depth model is missing from the installation ({path})")
-        return cls.from_onnx(path, input_size=tuple(meta["input_size"]), color=meta["color"], mean=tuple(meta["mean"]),
-                             std=tuple(meta["std"]), output=meta["output"], threads=threads, providers=providers)
+        """The depth model shipped in the package (trained by ``fastobstacle.train.depth``; see MODEL_CARD);
+        its preprocessing and encoding are the contract recorded in the file."""
+        return cls.from_onnx(_onnx.packaged("depth"), threads=threads, providers=providers)
 
     def preprocess(self, image: np.ndarray, color: str | None = None) -> np.ndarray:
         """Image → the network's input tensor (1×3×H×W or 1×H×W×3 float32)."""
@@ -235,17 +238,3 @@ class DepthModel:
         ms = lambda a, b: (b - a) * 1e3  # noqa: E731
         return DepthResult(depth=depth, metric=self.metric,
                            timings_ms={"preprocess": ms(t0, t1), "inference": ms(t1, t2), "postprocess": ms(t2, t3), "total": ms(t0, t3)})
-
-
-def default_model_path() -> Path:
-    return Path(str(resources.files("fastobstacle") / "models" / DEFAULT_MODEL))
-
-
-def default_model_metadata() -> dict:
-    """Preprocessing and encoding of the shipped model, stored beside it as JSON."""
-    import json
-
-    p = default_model_path().with_suffix(".json")
-    if not p.is_file():
-        raise InvalidInputError(f"the default depth model's metadata is missing from the installation ({p})")
-    return json.loads(p.read_text())

@@ -10,31 +10,25 @@ reached through :func:`fastobstacle.densify`::
 
 from __future__ import annotations
 
-import json
 import logging
 import threading
 import time
-from importlib import resources
 from os import PathLike
-from pathlib import Path
 from typing import Any, Union
 
 import numpy as np
 
-from fastobstacle._validate import as_int
+from fastobstacle import _onnx
+from fastobstacle._validate import as_number
 from fastobstacle._core import InvalidInputError
 from fastobstacle.images import as_rgb_u8
 
 log = logging.getLogger(__name__)
 
-DEFAULT_MODEL = "s2d.onnx"
-#: The network's depth unit: it reads sparse depth / DEPTH_SCALE and predicts depth / DEPTH_SCALE (metres).
+#: The network's depth unit when the model does not record one (``fastobstacle.depth_scale``): it reads
+#: sparse depth / DEPTH_SCALE and predicts depth / DEPTH_SCALE (metres).
 DEPTH_SCALE = 10.0
 _MULTIPLE = 8  # three stride-2 stages
-
-
-def default_model_path() -> Path:
-    return Path(str(resources.files("fastobstacle") / "models" / DEFAULT_MODEL))
 
 
 class SparseToDense:
@@ -53,31 +47,25 @@ class SparseToDense:
 
     @classmethod
     def from_onnx(cls, path: Union[str, PathLike], *, threads: int | None = 2,
-                  providers: list[str] | None = None) -> SparseToDense:
-        """Loads a model; its depth scale comes from the JSON file beside it if there is one."""
-        import onnxruntime as ort
-
-        p = Path(path)
-        if not p.is_file():
-            raise FileNotFoundError(f"path: no ONNX model at {p}")
-        opts = ort.SessionOptions()
-        if threads is not None:
-            if as_int(threads, "threads") < 1:
-                raise InvalidInputError(f"threads: must be ≥ 1, got {threads}")
-            opts.intra_op_num_threads = int(threads)
-        # the detector runs right after this model: threads left spinning here would steal its cores
-        opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
-        scale = DEPTH_SCALE
-        meta = p.with_suffix(".json")
-        if meta.is_file():
-            scale = float(json.loads(meta.read_text()).get("depth_scale", DEPTH_SCALE))
-        session = ort.InferenceSession(str(p), sess_options=opts, providers=providers or ["CPUExecutionProvider"])
+                  providers: list[str] | None = None, depth_scale: float | None = None,
+                  spinning: bool = False) -> SparseToDense:
+        """Loads a model (:func:`fastobstacle._onnx.session`). ``depth_scale`` defaults to the model's
+        ``fastobstacle.depth_scale`` (else :data:`DEPTH_SCALE`); an explicit one that contradicts the model
+        is used, with a warning. Idle threads do not spin by default: the detector runs right after this
+        model, and threads left spinning here would steal its cores."""
+        session = _onnx.session(path, threads=threads, providers=providers, spinning=spinning)
+        c = _onnx.contract_of(session)
+        _onnx.check_task(c, "s2d", str(path))
+        scale = _onnx.resolve("depth_scale", depth_scale, c.depth_scale, DEPTH_SCALE, source=str(path))
+        scale = as_number(scale, "depth_scale")
+        if not (np.isfinite(scale) and scale > 0):
+            raise InvalidInputError(f"depth_scale: must be finite and > 0, got {scale}")
         return cls(session, depth_scale=scale)
 
     @classmethod
     def default(cls, *, threads: int | None = 2) -> SparseToDense:
         """The shipped model."""
-        return cls.from_onnx(default_model_path(), threads=threads)
+        return cls.from_onnx(_onnx.packaged("s2d"), threads=threads)
 
     def predict(self, rgb: np.ndarray, sparse: np.ndarray, sample_mask: np.ndarray | None = None) -> np.ndarray:
         """Dense float32 (H, W) depth in metres from ``rgb`` (H, W, 3) uint8 **RGB order** and ``sparse``

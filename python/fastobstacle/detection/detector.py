@@ -27,12 +27,12 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from os import PathLike
-from pathlib import Path
 from typing import Any, Literal, Union
 
 import cv2
 import numpy as np
 
+from fastobstacle import _onnx
 from fastobstacle._validate import as_int, as_number
 from fastobstacle._core import InvalidInputError
 from fastobstacle.geometry.boxes import nms
@@ -72,6 +72,8 @@ class DetectorConfig:
     max_det: int | None = 300
     #: Clip boxes to the image. OpenCV's and Darknet's own outputs are not clipped (a box may start at x < 0).
     clip: bool = True
+    #: Order of the colour channels the *model* takes (``"rgb"``: Darknet, Ultralytics); images are converted.
+    input_color: str = "rgb"
 
     def __post_init__(self) -> None:
         if as_int(self.channels, "channels") not in (3, 4):
@@ -105,6 +107,8 @@ class DetectorConfig:
             raise TypeError(f"clip: expected True or False, got {self.clip!r}")
         if self.max_det is not None and as_int(self.max_det, "max_det") < 1:
             raise InvalidInputError(f"max_det: must be ≥ 1 or None, got {self.max_det}")
+        if self.input_color not in COLOR_ORDERS:
+            raise InvalidInputError(f"input_color: expected 'rgb' or 'bgr', got {self.input_color!r}")
 
 
 @dataclass(frozen=True)
@@ -191,11 +195,13 @@ class Detector:
     """A YOLO model on onnxruntime. Build it with :meth:`from_onnx` (or :meth:`from_darknet`); safe to share
     between threads (onnxruntime sessions are)."""
 
-    def __init__(self, session: Any, config: DetectorConfig) -> None:
+    def __init__(self, session: Any, config: DetectorConfig, *, contract: _onnx.ModelContract | None = None) -> None:
         if not isinstance(config, DetectorConfig):
             raise TypeError(f"config: expected a DetectorConfig, got {type(config).__name__}")
         self.session = session
         self.config = config
+        #: What the model file records about itself (``fastobstacle.*`` metadata), e.g. ``depth_max_m``.
+        self.contract = contract if contract is not None else _onnx.ModelContract()
         self._input = session.get_inputs()[0].name
         self._names = config.class_names
 
@@ -205,34 +211,32 @@ class Detector:
     @classmethod
     def from_onnx(cls, path: Union[str, PathLike, bytes], *, channels: int | None = None,
                   input_size: int | tuple[int, int] | None = None, output: OutputKind | None = None,
-                  conf: float = 0.25, iou: float = 0.45, letterbox: bool = True,
+                  conf: float = 0.25, iou: float = 0.45, letterbox: bool | None = None,
                   class_names: Sequence[str] | None = None, multi_label: bool = False,
-                  max_det: int | None = 300, pad_value: float = 114.0, clip: bool = True,
-                  providers: Sequence[str] | None = None, threads: int | None = None) -> Detector:
+                  max_det: int | None = 300, pad_value: float | None = None, clip: bool = True,
+                  input_color: str | None = None, providers: Sequence[str] | None = None,
+                  threads: int | None = None, spinning: bool = True) -> Detector:
         """Loads an ONNX model (a path, or the serialised model as bytes).
 
-        ``channels`` and ``input_size`` (an int or ``(height, width)``) default to the model's input shape and
-        must agree with it where it is fixed; ``output`` defaults to what :func:`~fastobstacle.darknet.to_onnx`
-        records in the model (``"darknet"``) and is required otherwise; ``class_names`` default to the model's
-        metadata. ``providers`` are onnxruntime execution providers (default CPU); ``threads`` sets
-        onnxruntime's intra-op threads (default: its own choice).
+        The model's contract (its ``fastobstacle.*`` metadata, :mod:`fastobstacle._onnx`) fills every input
+        argument left at ``None``: ``letterbox``, ``pad_value``, ``input_color``, ``output``, ``input_size``
+        (for a model with a free input size), ``class_names`` (``names``). Without a record the defaults are
+        letterbox ``True``, pad 114, RGB. An explicit argument wins; one that contradicts the model's record is
+        used with a logged warning. ``channels`` and ``input_size`` (an int or ``(height, width)``) default to
+        the model's input shape and must agree with it where it is fixed; ``output`` is required when the model
+        does not record it. ``providers`` are onnxruntime execution providers (default CPU); ``threads`` sets
+        onnxruntime's intra-op threads (default: its own choice); ``spinning`` see
+        :func:`fastobstacle._onnx.session`.
         """
-        import onnxruntime as ort
-
-        opts = ort.SessionOptions()
-        if threads is not None:
-            if as_int(threads, "threads") < 1:
-                raise InvalidInputError(f"threads: must be ≥ 1, got {threads}")
-            opts.intra_op_num_threads = int(threads)
-        if isinstance(path, (bytes, bytearray)):
-            source: Any = bytes(path)
-        else:
-            p = Path(path)
-            if not p.is_file():
-                raise FileNotFoundError(f"path: no ONNX model at {p}")
-            source = str(p)
-        session = ort.InferenceSession(source, sess_options=opts,
-                                       providers=list(providers) if providers else ["CPUExecutionProvider"])
+        session = _onnx.session(path, threads=threads, providers=providers, spinning=spinning)
+        source = "the model bytes" if isinstance(path, (bytes, bytearray)) else str(path)
+        c = _onnx.contract_of(session)
+        _onnx.check_task(c, "detect", source)
+        if c.input_scale is not None and abs(c.input_scale - 1 / 255) > 1e-9:
+            raise InvalidInputError(f"model: {source} records input_scale {c.input_scale}; Detector feeds uint8 / 255")
+        if (c.mean is not None and any(m != 0 for m in c.mean)) or (c.std is not None and any(v != 1 for v in c.std)):
+            raise InvalidInputError(f"model: {source} records mean {c.mean} / std {c.std}; Detector does not "
+                                    "normalise beyond / 255")
         inputs = session.get_inputs()
         if len(inputs) != 1:
             raise InvalidInputError(f"path: expected a model with one input, found {len(inputs)}: "
@@ -249,28 +253,35 @@ class Detector:
         elif fixed[1] is not None and fixed[1] != channels:
             raise InvalidInputError(f"channels: the model takes {fixed[1]} input channels, got channels={channels}")
         if input_size is None:
-            if fixed[2] is None or fixed[3] is None:
+            if fixed[2] is not None and fixed[3] is not None:
+                input_size = (fixed[2], fixed[3])
+            elif c.input_size is not None:
+                input_size = c.input_size
+            else:
                 raise InvalidInputError(f"input_size: the model's input size is not fixed ({shape}); pass "
                                         "input_size=(height, width)")
-            input_size = (fixed[2], fixed[3])
         else:
             want = DetectorConfig(channels=3, input_size=input_size, output="darknet").input_size
             for axis, have, exp in (("height", fixed[2], want[0]), ("width", fixed[3], want[1])):
                 if have is not None and have != exp:
                     raise InvalidInputError(f"input_size: the model's input {axis} is {have}, got {exp} "
                                             f"(input_size is (height, width))")
-        meta = session.get_modelmeta().custom_metadata_map
+            if c.input_size is not None:
+                _onnx.resolve("input_size", want, c.input_size, None, source=source)
+        output = _onnx.resolve("output", output, c.output, None, source=source)
         if output is None:
-            output = meta.get("fastobstacle.output")
-            if output is None:
-                raise InvalidInputError(f"output: the model does not record its output layout; pass one of "
-                                        f"{', '.join(OUTPUT_KINDS)}")
-        if class_names is None and "names" in meta:
-            class_names = _parse_names(meta["names"])
+            raise InvalidInputError(f"output: the model does not record its output layout; pass one of "
+                                    f"{', '.join(OUTPUT_KINDS)}")
+        letterbox = _onnx.resolve("letterbox", letterbox, c.letterbox, True, source=source)
+        pad_value = _onnx.resolve("pad_value", pad_value, c.pad_value, 114.0, source=source)
+        input_color = _onnx.resolve("input_color", input_color, c.input_color, "rgb", source=source)
+        meta = _onnx.metadata(session)
+        if class_names is None and _onnx.NAMES_KEY in meta:
+            class_names = _parse_names(meta[_onnx.NAMES_KEY])
         config = DetectorConfig(channels=channels, input_size=input_size, output=output, conf=conf, iou=iou,
                                 letterbox=letterbox, pad_value=pad_value, class_names=class_names,
-                                multi_label=multi_label, max_det=max_det, clip=clip)
-        return cls(session, config)
+                                multi_label=multi_label, max_det=max_det, clip=clip, input_color=input_color)
+        return cls(session, config, contract=c)
 
     @classmethod
     def from_darknet(cls, cfg: Union[str, PathLike], weights: Union[str, PathLike], *,
@@ -332,7 +343,7 @@ class Detector:
             if (h, w) != (ih, iw):
                 img = cv2.resize(img, (iw, ih), interpolation=cv2.INTER_LINEAR)
             geo = _Placement(iw / w, ih / h, 0, 0)
-        order = [2, 1, 0] if color.lower() == "bgr" else [0, 1, 2]
+        order = [2, 1, 0] if color.lower() != cfg.input_color else [0, 1, 2]
         order += list(range(3, img.shape[2]))
         x = img[:, :, order].transpose(2, 0, 1)[None]
         x = x.astype(np.float32) * np.float32(1 / 255) if x.dtype == np.uint8 else x.astype(np.float32)

@@ -24,17 +24,17 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass, replace
-from importlib import resources
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from fastobstacle import _onnx
 from fastobstacle._validate import as_int, as_number
 from fastobstacle._core import InvalidInputError
 from fastobstacle.images import as_rgb_u8
 from fastobstacle.depth.densify import densify, rgbd
 from fastobstacle.detection.detector import Detections, Detector
+from fastobstacle.geometry.projection import ROUNDINGS
 
 log = logging.getLogger(__name__)
 
@@ -49,10 +49,11 @@ DENSIFY: dict[str, dict[str, Any]] = {
     "s2d": {"method": "s2d"},
     "s2d_filtered": {"method": "s2d_filtered", "filter_radius": 3},
 }
-#: Far end of the depth channel's scale, metres: the simulated rooms are indoor (targets at 1.5–12 m).
+#: Far end of the depth channel's scale, metres: the simulated rooms are indoor (targets at 1.5–12 m). The
+#: shipped RGB-D detector records it (``fastobstacle.depth_max_m``), and it is :func:`fastobstacle.rgbd`'s default.
 MAX_DEPTH = 20.0
-#: The shipped detectors, by channel count.
-MODEL_FILES = {3: "drone-rgb.onnx", 4: "drone-rgbd.onnx"}
+#: The shipped detectors, by channel count: names in the packaged-model registry (:func:`fastobstacle._onnx.packaged`).
+MODELS = {3: "drone-rgb", 4: "drone-rgbd"}
 
 
 def _kind(value: object) -> str:
@@ -97,13 +98,6 @@ def make_input(kind: str, rgb: np.ndarray, sparse: np.ndarray | None = None, *, 
     return rgbd(img, depth, max_depth=max_depth)
 
 
-def default_model_path(channels: int) -> Path:
-    """The shipped drone detector for 3 (RGB) or 4 (RGB + depth) channels."""
-    if channels not in MODEL_FILES:
-        raise InvalidInputError(f"channels: expected 3 or 4, got {channels!r}")
-    return Path(str(resources.files("fastobstacle") / "models" / MODEL_FILES[channels]))
-
-
 @dataclass(frozen=True)
 class DroneConfig:
     """How a :class:`DroneFinder` builds its input and thresholds its detections."""
@@ -114,12 +108,17 @@ class DroneConfig:
     conf: float = 0.2
     #: NMS IoU.
     iou: float = 0.45
-    #: Depth channel scale, metres (must match what the detector was trained with).
-    max_depth: float = MAX_DEPTH
+    #: Depth channel scale, metres (must match what the detector was trained with). ``None``: the detector's
+    #: recorded ``fastobstacle.depth_max_m``, else :data:`MAX_DEPTH`.
+    max_depth: float | None = None
     #: ``fastobstacle.inpaint_telea`` mode for ``"inpaint"``: ``"opencv"`` (bit-exact) or ``"fast"``.
     telea_mode: str = "opencv"
     #: onnxruntime intra-op threads of the detector (and of the default S2D model, loaded with 2).
     threads: int | None = 2
+    #: How LiDAR points given as ``points=`` become pixels (:func:`fastobstacle.project_points`):
+    #: ``"floor"`` is the simulator's convention (its sample sets and the shipped detectors' training),
+    #: ``"nearest"`` the usual one for KITTI-style or real LiDAR.
+    rounding: str = "floor"
 
     def __post_init__(self) -> None:
         _kind(self.input)
@@ -127,9 +126,13 @@ class DroneConfig:
             v = as_number(getattr(self, name), name)
             if not 0.0 <= v <= 1.0:
                 raise InvalidInputError(f"{name}: must be in [0, 1], got {v}")
-        md = as_number(self.max_depth, "max_depth")
-        if not (np.isfinite(md) and md > 0):
-            raise InvalidInputError(f"max_depth: must be finite and > 0, got {md}")
+        if self.max_depth is not None:
+            md = as_number(self.max_depth, "max_depth")
+            if not (np.isfinite(md) and md > 0):
+                raise InvalidInputError(f"max_depth: must be finite and > 0, got {md}")
+        if self.rounding not in ROUNDINGS:
+            raise InvalidInputError(f"rounding: expected one of {', '.join(map(repr, ROUNDINGS))}, "
+                                    f"got {self.rounding!r}")
         if self.telea_mode not in ("opencv", "fast"):
             raise InvalidInputError(f"telea_mode: expected 'opencv' or 'fast', got {self.telea_mode!r}")
         if self.threads is not None and as_int(self.threads, "threads") < 1:
@@ -151,6 +154,13 @@ class DroneFinder:
         self.detector = detector
         self.config = config
         self.s2d_model = s2d_model
+        recorded = detector.contract.depth_max_m if want == 4 else None
+        #: The depth channel's far end in use, metres: ``config.max_depth``, else the model's record, else 20 m.
+        self.max_depth = float(_onnx.resolve("max_depth", config.max_depth, recorded, MAX_DEPTH,
+                                             source="the detector's model", key=_onnx.KEYS["depth_max_m"][0]))
+        if want == 4 and detector.contract.depth_min_m not in (None, 0.0):
+            raise InvalidInputError(f"detector: its model records depth_min_m {detector.contract.depth_min_m}; "
+                                    "the drone inputs code depth from 0 m")
 
     def __repr__(self) -> str:
         return f"DroneFinder({self.config!r})"
@@ -159,8 +169,8 @@ class DroneFinder:
     def default(cls, input: str = "inpaint", **kwargs: Any) -> DroneFinder:
         """The shipped RGB or RGB + depth detector for ``input``; ``kwargs`` are :class:`DroneConfig` fields."""
         config = DroneConfig(input=input, **kwargs)
-        det = Detector.from_onnx(default_model_path(channels_of(config.input)), conf=config.conf, iou=config.iou,
-                                 letterbox=False, threads=config.threads)
+        det = Detector.from_onnx(_onnx.packaged(MODELS[channels_of(config.input)]), conf=config.conf,
+                                 iou=config.iou, threads=config.threads)
         return cls(det, config)
 
     def with_input(self, input: str) -> DroneFinder:
@@ -168,11 +178,11 @@ class DroneFinder:
         return DroneFinder(self.detector, replace(self.config, input=input), s2d_model=self.s2d_model)
 
     def sparse_from_points(self, points: np.ndarray, T_cam_from_lidar: np.ndarray, camera: Any) -> np.ndarray:
-        """The LiDAR scan projected to a sparse depth image (``fastobstacle.project_points``, the simulator's
-        pixel rule ``rounding="floor"``)."""
+        """The LiDAR scan projected to a sparse depth image (``fastobstacle.project_points`` with the pixel
+        rule ``config.rounding``, by default the simulator's ``"floor"``)."""
         from fastobstacle.geometry.projection import project_points
 
-        return project_points(points, T_cam_from_lidar, camera, rounding="floor")
+        return project_points(points, T_cam_from_lidar, camera, rounding=self.config.rounding)
 
     def detect(self, rgb: np.ndarray, *, sparse: np.ndarray | None = None, points: np.ndarray | None = None,
                T_cam_from_lidar: np.ndarray | None = None, camera: Any = None) -> Detections:
@@ -188,7 +198,7 @@ class DroneFinder:
                                         "T_cam_from_lidar= and camera=")
             sparse = self.sparse_from_points(points, T_cam_from_lidar, camera)
         t1 = time.perf_counter()
-        x = make_input(cfg.input, rgb, sparse, max_depth=cfg.max_depth, s2d_model=self.s2d_model,
+        x = make_input(cfg.input, rgb, sparse, max_depth=self.max_depth, s2d_model=self.s2d_model,
                        telea_mode=cfg.telea_mode)
         t2 = time.perf_counter()
         dets = self.detector.detect(x, color="rgb")

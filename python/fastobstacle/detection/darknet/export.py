@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import json
 import logging
+from collections.abc import Mapping
 from os import PathLike
 from pathlib import Path
 from typing import Any
 import numpy as np
 from fastobstacle._core import InvalidInputError
+from fastobstacle._onnx import ModelContract
 from fastobstacle.detection.darknet.weights import DARKNET_BN_EPS, DarknetWeights, fuse_batchnorm, read_weights
-from fastobstacle.detection.darknet.cfg import StrPath, Layer, META_BOXES, META_FORMAT, META_NAMES, Network, OPSET, parse_network
+from fastobstacle.detection.darknet.cfg import StrPath, Layer, META_NAMES, Network, OPSET, parse_network
 
 log = logging.getLogger(__name__)
 
@@ -94,8 +96,20 @@ def _yolo_head(g: _Graph, x: str, lay: Layer, net: Network) -> str:
     return g.op("Reshape", [t, g.const(f"{stem}_shape3", np.array([0, -1, 5 + nc], np.int64))], f"{stem}_rows")
 
 
+def darknet_contract(network: Network) -> ModelContract:
+    """What a converted Darknet model records about itself (:mod:`fastobstacle._onnx`): its input size and
+    channels, RGB / 255 with no mean/std, Darknet's plain resize (no letterbox), the ``darknet`` output layout
+    and its box encoding."""
+    channels = {3: ("r", "g", "b"), 4: ("r", "g", "b", "depth")}.get(network.channels)
+    return ModelContract(task="detect", input_size=(network.height, network.width),
+                         input_channels=channels, input_color="rgb", letterbox=False,
+                         input_scale=1 / 255, mean=(0.0, 0.0, 0.0), std=(1.0, 1.0, 1.0), output="darknet",
+                         boxes="cxcywh_input_pixels")
+
+
 def build_onnx(network: Network, weights: DarknetWeights, *, fuse_bn: bool = True,
-               class_names: list[str] | None = None, doc: str = "") -> Any:
+               class_names: list[str] | None = None, doc: str = "",
+               contract: ModelContract | Mapping[str, Any] | None = None) -> Any:
     """The ONNX ``ModelProto`` of ``network`` with ``weights`` (see :func:`to_onnx`)."""
     try:
         import onnx
@@ -169,7 +183,7 @@ def build_onnx(network: Network, weights: DarknetWeights, *, fuse_bn: bool = Tru
     model = g.h.make_model(graph, opset_imports=[g.h.make_opsetid("", OPSET)], producer_name="fastobstacle.darknet",
                            doc_string=doc)
     model.ir_version = 8  # the IR of opset 13; readable by every onnxruntime since 1.10
-    meta = {META_FORMAT: "darknet", META_BOXES: "cxcywh_input_pixels"}
+    meta = darknet_contract(network).merged(contract).to_props()
     if class_names is not None:
         meta[META_NAMES] = json.dumps(list(class_names))
     g.h.set_model_props(model, meta)
@@ -183,7 +197,7 @@ def read_names(path: StrPath) -> list[str]:
 
 
 def to_onnx(cfg: StrPath, weights: StrPath, out: StrPath, *, names: StrPath | list[str] | None = None,
-            fuse_bn: bool = True) -> Network:
+            fuse_bn: bool = True, contract: ModelContract | Mapping[str, Any] | None = None) -> Network:
     """Converts a Darknet ``cfg`` + ``weights`` into an ONNX model at ``out``; returns the parsed network.
 
     The model's input ``images`` is ``[batch, channels, height, width]`` float32 (the cfg's ``[net]`` size;
@@ -191,14 +205,15 @@ def to_onnx(cfg: StrPath, weights: StrPath, out: StrPath, *, names: StrPath | li
     ``[batch, N, 5 + nc]`` as the module docstring describes. Batch norm is folded into the convolutions
     (``fuse_bn=True``, computed in float64) or kept as ``BatchNormalization`` nodes with Darknet's epsilon.
     ``names`` (a ``.names`` file or a list) is stored in the model's metadata, where
-    :meth:`fastobstacle.Detector.from_onnx` finds it.
+    :meth:`fastobstacle.Detector.from_onnx` finds it, beside the contract (:func:`darknet_contract`, with the
+    fields of ``contract`` — e.g. ``depth_max_m`` of an RGB-D model, or ``train`` provenance — put over it).
     """
     network = parse_network(cfg)
     params = read_weights(weights, network)
     class_names = read_names(names) if isinstance(names, (str, PathLike)) else names
     if class_names is not None and len(class_names) != network.num_classes:
         raise InvalidInputError(f"names: the cfg has {network.num_classes} classes, got {len(class_names)} names")
-    model = build_onnx(network, params, fuse_bn=fuse_bn, class_names=class_names,
+    model = build_onnx(network, params, fuse_bn=fuse_bn, class_names=class_names, contract=contract,
                        doc=f"Converted from {Path(cfg).name} + {Path(weights).name} by fastobstacle.darknet")
     out_path = Path(out)
     out_path.write_bytes(model.SerializeToString())
@@ -222,6 +237,6 @@ def to_opencv_layout(rows: np.ndarray, input_size: tuple[int, int], *, threshold
 
 __all__ = [
     "ACTIVATIONS", "SUPPORTED_LAYERS", "ConvWeights", "DarknetWeights", "Layer", "Network", "Section",
-    "build_onnx", "fuse_batchnorm", "parse_cfg", "parse_network", "read_names", "read_weights", "to_onnx",
+    "build_onnx", "darknet_contract", "fuse_batchnorm", "parse_cfg", "parse_network", "read_names", "read_weights", "to_onnx",
     "to_opencv_layout", "write_weights",
 ]

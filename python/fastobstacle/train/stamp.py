@@ -1,0 +1,123 @@
+"""Writes the contract (``fastobstacle.*`` metadata, :mod:`fastobstacle._onnx`) into the shipped models.
+
+    python -m fastobstacle.train.stamp [--models python/fastobstacle/models]
+
+The training scripts write these keys into the models they make; the shipped files were trained before the
+keys existed, so this records, once, what their training runs wrote beside them (preprocessing, encoding,
+commands, seeds; see docs/MODEL_CARD_*.md). Only ``metadata_props`` change: graphs and weights stay
+bit for bit. Needs the ``onnx`` package.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from fastobstacle._onnx import PACKAGED, ModelContract, write_contract
+from fastobstacle.detection.darknet.export import darknet_contract
+
+MODELS = Path(__file__).resolve().parent.parent / "models"
+
+_SIM_DRONES_TRAIN = "fastobstacle sim drones --out DATA --count 1600 --seed 1 --views-per-scene 4"
+
+#: What each shipped model's training run recorded, by registry name.
+TRAINING: dict[str, dict] = {
+    "depth": {
+        "card": "docs/MODEL_CARD_depth.md",
+        "data": {
+            "SIMDEPTH": "fastobstacle sim depth --out SIMDEPTH --seed 1 --train 1600 --val 160 --test 240 --size 320x240",
+            "APPROACH1": "fastobstacle sim approach --out APPROACH1 --seed 1 --count 3000",
+            "APPROACH2": "fastobstacle sim approach --out APPROACH2 --seed 3 --count 4000",
+        },
+        "commands": [
+            "python -m fastobstacle.train.depth --data SIMDEPTH/train APPROACH1 --out s1/depth_default.onnx "
+            "--epochs 40 --batch 16 --lr 0.002 --width 16 --threads 2 --checkpoint",
+            "python -m fastobstacle.train.depth --data SIMDEPTH/train APPROACH1 APPROACH2 --out s2/depth_default.onnx "
+            "--epochs 40 --batch 16 --lr 0.001 --width 16 --threads 2 --checkpoint --input-size 120 160 "
+            "--init s1/depth_default.pt",
+            "python -m fastobstacle.train.depth --data SIMDEPTH/train APPROACH1 APPROACH2 --out s3/depth_default.onnx "
+            "--epochs 35 --batch 16 --lr 0.001 --width 16 --threads 2 --checkpoint --input-size 120 160 "
+            "--l1-weight 1.0 --init s2/depth_default.pt",
+        ],
+        "shipped": "stage 3 (the last command)",
+        "seed": 0, "width": 16, "parameters": 379921, "pairs": 8600, "train": 7740, "val": 860, "epochs": 35,
+        "batch": 16, "lr": 0.001, "l1_weight": 1.0, "wall_s": 1353.7, "final_loss": 1.02669,
+    },
+    "s2d": {
+        "card": "docs/MODEL_CARD_detector.md",
+        "data": {"DATA": _SIM_DRONES_TRAIN},
+        "command": "python -m fastobstacle.train.s2d --data DATA --out s2d.onnx --epochs 3 --batch 16 --seed 0 "
+                   "--max-minutes 7",
+        "seed": 0, "frames": 1600, "epochs_run": 3, "wall_s": 179.2, "val_mae_heldout_m": 0.3562,
+    },
+    "drone-rgb": {
+        "card": "docs/MODEL_CARD_detector.md",
+        "data": {"DATA": _SIM_DRONES_TRAIN},
+        "command": "python -m fastobstacle.train.detector --data DATA --input rgb --out drone-rgb --epochs 27 "
+                   "--batch 16 --seed 0 --threads 1",
+        "cfg": "drone-tiny-rgb.cfg", "seed": 0, "images": 1600, "boxes": 1132, "epochs_run": 23, "batch": 16,
+        "lr": 0.003, "threads": 1, "wall_s": 606.2, "onnx_vs_torch": 1.341104507446289e-07,
+    },
+    "drone-rgbd": {
+        "card": "docs/MODEL_CARD_detector.md",
+        "data": {"DATA": _SIM_DRONES_TRAIN},
+        "command": "python -m fastobstacle.train.detector --data DATA --input rgbd --out drone-rgbd --epochs 20 "
+                   "--batch 16 --seed 0 --threads 1",
+        "cfg": "drone-tiny-rgbd.cfg", "depth_inputs": "raw, inpaint, s2d, s2d_filtered (one at random per image; "
+                                                      "S2D from the shipped s2d.onnx)",
+        "seed": 0, "images": 1600, "boxes": 1132, "epochs_run": 20, "batch": 16, "lr": 0.003, "threads": 1,
+        "wall_s": 613.3, "onnx_vs_torch": 3.129243850708008e-07,
+    },
+}
+
+
+def depth_contract(*, input_size: tuple[int, int], train: dict | None = None) -> ModelContract:
+    """The depth network's contract (``fastobstacle.train.depth``): RGB / 255, no mean/std, DenseDepth output."""
+    return ModelContract(task="depth", input_size=tuple(input_size), input_channels=("r", "g", "b"),
+                         input_color="rgb", input_scale=1 / 255, mean=(0.0, 0.0, 0.0), std=(1.0, 1.0, 1.0),
+                         output="densedepth", train=train)
+
+
+def s2d_contract(*, depth_scale: float, train: dict | None = None) -> ModelContract:
+    """The Sparse-to-Dense network's contract (``fastobstacle.train.s2d``): any size, a multiple of 8."""
+    return ModelContract(task="s2d", input_multiple=8,
+                         input_channels=("r", "g", "b", "sparse_depth", "sample_mask"), input_color="rgb",
+                         input_scale=1 / 255, output="metric", depth_scale=float(depth_scale), train=train)
+
+
+def detector_fields(kind: str, *, max_depth: float, train: dict | None = None) -> dict:
+    """What a drone detector records beyond :func:`~fastobstacle.detection.darknet.export.darknet_contract`:
+    for RGB + depth the depth channel's range (``fo.rgbd``'s code over [0, max_depth] m)."""
+    out: dict = {"train": train} if train is not None else {}
+    if kind == "rgbd":
+        out.update(depth_min_m=0.0, depth_max_m=float(max_depth))
+    return out
+
+
+def shipped_contracts(models: Path = MODELS) -> dict[str, ModelContract]:
+    from fastobstacle.depth.s2d import DEPTH_SCALE
+    from fastobstacle.detection import darknet
+    from fastobstacle.detection.drones import MAX_DEPTH
+
+    out = {"depth": depth_contract(input_size=(120, 160), train=TRAINING["depth"]),
+           "s2d": s2d_contract(depth_scale=DEPTH_SCALE, train=TRAINING["s2d"])}
+    for kind in ("rgb", "rgbd"):
+        net = darknet.parse_network(models / f"drone-tiny-{kind}.cfg")
+        out[f"drone-{kind}"] = darknet_contract(net).merged(
+            detector_fields(kind, max_depth=MAX_DEPTH, train=TRAINING[f"drone-{kind}"]))
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m fastobstacle.train.stamp", description=__doc__.splitlines()[0])
+    ap.add_argument("--models", type=Path, default=MODELS, help="folder of the shipped models (default: %(default)s)")
+    args = ap.parse_args(argv)
+    for name, contract in shipped_contracts(args.models).items():
+        path = args.models / PACKAGED[name]
+        write_contract(path, contract)
+        print(f"stamped {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
