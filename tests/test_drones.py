@@ -175,6 +175,28 @@ def test_finder_checks_channels_and_inputs(sample):
         fo.DroneFinder("model.onnx", fo.DroneConfig())
 
 
+def test_finder_projection_rounding_is_configurable(sample):
+    cam, T, pts, rgb = sample.pinhole(), sample.T_cam_from_lidar, sample.points[3], sample.rgb[3]
+    floor = fo.project_points(pts, T, cam, rounding="floor")
+    nearest = fo.project_points(pts, T, cam, rounding="nearest")
+    assert not np.array_equal(floor, nearest)
+    # default: the simulator's convention, unchanged
+    default = fo.DroneFinder.default("raw")
+    assert default.config.rounding == fo.DroneConfig().rounding == "floor"
+    np.testing.assert_array_equal(default.sparse_from_points(pts, T, cam), floor)
+    # chosen through DroneConfig, and detect(points=...) uses it
+    near = fo.DroneFinder.default("raw", rounding="nearest")
+    np.testing.assert_array_equal(near.sparse_from_points(pts, T, cam), nearest)
+    a = near.detect(rgb, points=pts, T_cam_from_lidar=T, camera=cam)
+    b = near.detect(rgb, sparse=nearest)
+    np.testing.assert_array_equal(a.xyxy, b.xyxy)
+    np.testing.assert_array_equal(a.scores, b.scores)
+    kitti = fo.DroneFinder.default("raw", rounding="kitti")
+    np.testing.assert_array_equal(kitti.sparse_from_points(pts, T, cam), fo.project_points(pts, T, cam, rounding="kitti"))
+    with pytest.raises(fo.InvalidInputError, match="rounding: expected one of 'nearest', 'floor', 'kitti'"):
+        fo.DroneConfig(rounding="round")
+
+
 @pytest.mark.parametrize("kind", drones.INPUTS)
 def test_every_input_finds_most_sample_drones(sample, kind):
     finder = fo.DroneFinder.default(kind)
