@@ -359,3 +359,20 @@ def test_training_provenance_names_data_by_its_generator(tmp_path):
     (split.parent / "meta.json").write_text(json.dumps({"kind": "depth", "seed": 1, "splits": {"train": 4}}))
     assert data_record(split) == {"kind": "depth", "seed": 1, "splits": {"train": 4}, "split": "train"}
     assert data_record(tmp_path) == {}
+
+
+def test_stamp_script_is_what_the_shipped_files_carry(tmp_path):
+    # re-stamping copies of the shipped models changes nothing: the record in train/stamp.py and the files agree
+    import shutil
+    from pathlib import Path
+
+    from fastobstacle.train import stamp
+
+    models = Path(fo.__file__).parent / "models"
+    for f in list(models.glob("*.onnx")) + list(models.glob("*.cfg")):
+        shutil.copy(f, tmp_path / f.name)
+    assert stamp.main(["--models", str(tmp_path)]) == 0
+    for name, file in PACKAGED.items():
+        assert (tmp_path / file).read_bytes() == packaged(name).read_bytes(), name
+    for name, c in stamp.shipped_contracts().items():
+        assert c.to_props() == _onnx.read_contract(packaged(name)).to_props(), name

@@ -25,7 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
+from fastobstacle._onnx import write_contract
 from fastobstacle.io.depth_files import find_rgbd_pairs
+from fastobstacle.train.contracts import depth_contract
+from fastobstacle.train.provenance import provenance
 
 log = logging.getLogger(__name__)
 
@@ -157,6 +160,13 @@ def train(data: Path | list[Path], out: Path, *, epochs: int = 20, batch: int = 
     input_size = (int(input_size[0]), int(input_size[1]))
     if min(input_size) < 32:
         raise SystemExit(f"input_size: the encoder needs at least 32×32, got {input_size}")
+    # provenance: the command (as its arguments), data sets by their generator's record, no local paths
+    argv = ["--data", *map(str, folders), "--out", str(out), "--epochs", str(epochs), "--batch", str(batch),
+            "--lr", str(lr), "--seed", str(seed), "--width", str(width), "--input-size", *map(str, input_size),
+            "--l1-weight", str(l1_weight)]
+    argv += (["--threads", str(threads)] if threads else []) + (["--checkpoint"] if checkpoint else [])
+    argv += ["--init", Path(init).name] if init is not None else []
+    data = provenance("fastobstacle.train.depth", argv, data=folders, out=out)
     rgb, depth = load_pairs(pairs, input_size)
     order = rng.permutation(len(rgb))
     n_val = max(1, int(len(rgb) * val_fraction))
@@ -210,13 +220,13 @@ def _save(model, out: Path, data, pairs, train_idx, n_val, epochs, batch, lr, se
     out.parent.mkdir(parents=True, exist_ok=True)
     export_onnx(model, out, input_size)
     _torch().save(model.state_dict(), out.with_suffix(".pt"))
-    meta = {"input_size": list(input_size), "color": "rgb", "mean": [0.0, 0.0, 0.0], "std": [1.0, 1.0, 1.0],
-            "output": "densedepth", "width": width, "parameters": int(sum(p.numel() for p in model.parameters())),
-            "train": {"data": data, "init": None if init is None else str(init), "l1_weight": l1_weight, "pairs": len(pairs), "train": int(len(train_idx)), "val": int(n_val),
-                      "epochs": epochs, "batch": batch, "lr": lr, "seed": seed, "wall_s": round(wall, 1),
-                      "loss": [round(v, 5) for v in history]}}
-    out.with_suffix(".json").write_text(json.dumps(meta, indent=2) + "\n")
-    return meta
+    train = {**data, "init": None if init is None else Path(init).name, "l1_weight": l1_weight,
+             "width": width, "parameters": int(sum(p.numel() for p in model.parameters())), "pairs": len(pairs),
+             "train": int(len(train_idx)), "val": int(n_val), "epochs": epochs, "batch": batch, "lr": lr,
+             "seed": seed, "wall_s": round(wall, 1), "loss": [round(v, 5) for v in history]}
+    contract = depth_contract(input_size=input_size, train=train)
+    write_contract(out, contract)  # the preprocessing and encoding travel in the model (fastobstacle._onnx)
+    return {"contract": contract, "train": train}
 
 
 def export_onnx(model, out: Path, input_size: tuple[int, int] = INPUT_SIZE) -> None:

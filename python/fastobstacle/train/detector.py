@@ -23,15 +23,19 @@ The RGB + depth detector is one network for all four depth inputs of the thesis:
 from __future__ import annotations
 
 import argparse
-import json
 import logging
+import sys
 import time
 from pathlib import Path
 
 import cv2
 import numpy as np
 
+from fastobstacle._onnx import write_contract
 from fastobstacle.detection import darknet
+from fastobstacle.detection.drones import MAX_DEPTH
+from fastobstacle.train.contracts import detector_fields
+from fastobstacle.train.provenance import provenance
 
 log = logging.getLogger(__name__)
 
@@ -375,7 +379,8 @@ def main(argv: list[str] | None = None) -> int:
     weights = stem.with_suffix(".weights")
     darknet.write_weights(weights, darknet_params(model), seen=step * args.batch)
     onnx_path = stem.with_suffix(".onnx")
-    darknet.to_onnx(cfg, weights, onnx_path, names=["drone"])
+    # the contract (plain resize, RGB / 255, the depth channel's range) travels in the model
+    darknet.to_onnx(cfg, weights, onnx_path, names=["drone"], contract=detector_fields(args.input, max_depth=MAX_DEPTH))
     # the converted model must compute what the trained one does
     import onnxruntime as ort
 
@@ -390,10 +395,12 @@ def main(argv: list[str] | None = None) -> int:
     diff = float(np.abs(obj_onnx - obj_torch).max())
     print(f"ONNX vs PyTorch, top objectness: max |Δ| = {diff:.2e}")
     wall = time.perf_counter() - t_start
-    card = {"cfg": cfg.name, "input": args.input, "data": str(args.data), "images": len(x),
-            "boxes": int(sum(len(lab) for lab in labels)), "epochs": epoch_done, "batch": args.batch, "lr": args.lr,
-            "seed": args.seed, "threads": args.threads, "wall_s": round(wall, 1), "onnx_vs_torch": diff}
-    stem.with_suffix(".json").write_text(json.dumps(card, indent=2) + "\n")
+    argv = list(sys.argv[1:] if argv is None else argv)
+    card = {**provenance("fastobstacle.train.detector", argv, data=[args.data], out=args.out), "cfg": cfg.name,
+            "images": len(x), "boxes": int(sum(len(lab) for lab in labels)), "epochs_run": epoch_done,
+            "batch": args.batch, "lr": args.lr, "seed": args.seed, "threads": args.threads, "wall_s": round(wall, 1),
+            "onnx_vs_torch": diff}
+    write_contract(onnx_path, {"train": card})
     print(f"wrote {weights}, {onnx_path} ({onnx_path.stat().st_size / 1e6:.2f} MB) in {wall:.0f} s")
     return 0
 

@@ -19,13 +19,17 @@ every sample goes in. The network predicts depth everywhere, but it is only ever
 from __future__ import annotations
 
 import argparse
-import json
 import logging
+import sys
 import time
 from pathlib import Path
 
 import cv2
 import numpy as np
+
+from fastobstacle._onnx import write_contract
+from fastobstacle.train.contracts import s2d_contract
+from fastobstacle.train.provenance import provenance
 
 log = logging.getLogger(__name__)
 
@@ -177,11 +181,11 @@ def main(argv: list[str] | None = None) -> int:
             break
     export(model, args.out)
     wall = time.perf_counter() - t_start
-    meta = {"input": "[1, 5, H, W]: RGB/255, sparse depth/10 m (0 = none), sample mask; H, W multiples of 8",
-            "output": "[1, 1, H, W] depth / 10 m", "depth_scale": DEPTH_SCALE, "data": str(args.data),
-            "frames": int(n), "epochs_run": epoch + 1, "seed": args.seed, "wall_s": round(wall, 1),
-            "val_mae_heldout_m": round(mae, 4)}
-    args.out.with_suffix(".json").write_text(json.dumps(meta, indent=2) + "\n")
+    argv = list(sys.argv[1:] if argv is None else argv)
+    train = {**provenance("fastobstacle.train.s2d", argv, data=[args.data], out=args.out), "seed": args.seed,
+             "frames": int(n), "epochs_run": epoch + 1, "wall_s": round(wall, 1), "val_mae_heldout_m": round(mae, 4)}
+    # input, output and depth scale travel in the model (fastobstacle._onnx), with the provenance
+    write_contract(args.out, s2d_contract(depth_scale=DEPTH_SCALE, train=train))
     print(f"wrote {args.out} ({args.out.stat().st_size / 1e3:.0f} kB) in {wall:.0f} s")
     return 0
 

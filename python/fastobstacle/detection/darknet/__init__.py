@@ -22,7 +22,7 @@ from __future__ import annotations
 
 from fastobstacle.detection.darknet.cfg import StrPath, ACTIVATIONS, SUPPORTED_LAYERS, OPSET, META_FORMAT, META_BOXES, META_NAMES, Section, parse_cfg, Layer, Network, parse_network
 from fastobstacle.detection.darknet.weights import ConvWeights, DarknetWeights, header_size, read_weights, write_weights, DARKNET_BN_EPS, fuse_batchnorm
-from fastobstacle.detection.darknet.export import build_onnx, read_names, to_onnx, to_opencv_layout
+from fastobstacle.detection.darknet.export import build_onnx, darknet_contract, read_names, to_onnx, to_opencv_layout
 
 __all__ = [
     "ACTIVATIONS",
@@ -39,6 +39,7 @@ __all__ = [
     "Section",
     "StrPath",
     "build_onnx",
+    "darknet_contract",
     "fuse_batchnorm",
     "header_size",
     "parse_cfg",

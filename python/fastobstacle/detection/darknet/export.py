@@ -235,8 +235,4 @@ def to_opencv_layout(rows: np.ndarray, input_size: tuple[int, int], *, threshold
     return out
 
 
-__all__ = [
-    "ACTIVATIONS", "SUPPORTED_LAYERS", "ConvWeights", "DarknetWeights", "Layer", "Network", "Section",
-    "build_onnx", "darknet_contract", "fuse_batchnorm", "parse_cfg", "parse_network", "read_names", "read_weights", "to_onnx",
-    "to_opencv_layout", "write_weights",
-]
+__all__ = ["build_onnx", "darknet_contract", "read_names", "to_onnx", "to_opencv_layout"]
