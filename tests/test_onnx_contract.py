@@ -251,6 +251,13 @@ def test_contract_fills_what_a_model_with_free_size_and_bgr_needs(tmp_path):
     s2d.write_bytes(packaged("s2d").read_bytes())
     _onnx.write_contract(s2d, {"depth_scale": 5.0})
     assert SparseToDense.from_onnx(s2d).depth_scale == 5.0
+    _onnx.write_contract(s2d, {"depth_scale": 10.0, "input_multiple": 16, "input_color": "bgr"})
+    net, shipped = SparseToDense.from_onnx(s2d), SparseToDense.default()
+    assert (net.multiple, net.color, shipped.multiple, shipped.color) == (16, "bgr", 8, "rgb")
+    rgb = np.random.default_rng(1).integers(0, 256, (48, 64, 3), dtype=np.uint8)
+    sparse = np.where(np.random.default_rng(2).random((48, 64)) < 0.1, 3.0, 0.0).astype(np.float32)
+    # a BGR model is fed the channels reversed (48 × 64 is a multiple of 16: no padding differs)
+    np.testing.assert_array_equal(net.predict(rgb, sparse), shipped.predict(np.ascontiguousarray(rgb[..., ::-1]), sparse))
 
 
 def test_detector_contract_bgr_reorders_for_the_model():

@@ -34,9 +34,14 @@ _MULTIPLE = 8  # three stride-2 stages
 class SparseToDense:
     """The Sparse-to-Dense network on onnxruntime. Safe to share between threads (onnxruntime sessions are)."""
 
-    def __init__(self, session: Any, *, depth_scale: float = DEPTH_SCALE) -> None:
+    def __init__(self, session: Any, *, depth_scale: float = DEPTH_SCALE, multiple: int = _MULTIPLE,
+                 color: str = "rgb") -> None:
         self.session = session
         self.depth_scale = float(depth_scale)
+        #: Height and width are padded to a multiple of this (the model's ``fastobstacle.input_multiple``).
+        self.multiple = int(multiple)
+        #: Colour order the network takes (``fastobstacle.input_color``); images are given in RGB order.
+        self.color = color
         self._input = session.get_inputs()[0].name
         shape = session.get_inputs()[0].shape
         if len(shape) != 4 or shape[1] != 5:
@@ -60,7 +65,7 @@ class SparseToDense:
         scale = as_number(scale, "depth_scale")
         if not (np.isfinite(scale) and scale > 0):
             raise InvalidInputError(f"depth_scale: must be finite and > 0, got {scale}")
-        return cls(session, depth_scale=scale)
+        return cls(session, depth_scale=scale, multiple=c.input_multiple or _MULTIPLE, color=c.input_color or "rgb")
 
     @classmethod
     def default(cls, *, threads: int | None = 2) -> SparseToDense:
@@ -84,9 +89,9 @@ class SparseToDense:
         if mask.shape != d.shape:
             raise InvalidInputError(f"sample_mask: expected shape {d.shape}, got {mask.shape}")
         h, w = d.shape
-        ph, pw = -h % _MULTIPLE, -w % _MULTIPLE
+        ph, pw = -h % self.multiple, -w % self.multiple
         x = np.zeros((1, 5, h + ph, w + pw), np.float32)
-        x[0, :3, :h, :w] = img.transpose(2, 0, 1) * np.float32(1 / 255)
+        x[0, :3, :h, :w] = (img if self.color == "rgb" else img[..., ::-1]).transpose(2, 0, 1) * np.float32(1 / 255)
         x[0, 3, :h, :w] = np.where(mask, d, 0) / self.depth_scale
         x[0, 4, :h, :w] = mask
         if ph or pw:
