@@ -20,30 +20,30 @@ are, everything else as JSON. The loaders read it (an explicit argument still wi
 contradicts the file), the Darknet exporter and the training scripts write it, and :func:`write_contract`
 stamps an existing file (needs the ``onnx`` package).
 
-=============================  =======  ==========================================================================
-key                            type     meaning
-=============================  =======  ==========================================================================
-``fastobstacle.contract``      int      version of this key set (:data:`CONTRACT_VERSION`)
-``fastobstacle.task``          name     ``depth`` (RGB → depth), ``detect`` (YOLO), ``s2d`` (RGB + sparse → dense)
-``fastobstacle.input_size``    JSON     ``[height, width]`` the network takes (``null``: any size)
-``fastobstacle.input_multiple`` JSON    height and width must be multiples of this (padded inside the loader)
-``fastobstacle.input_channels`` JSON    what each input channel is, e.g. ``["r", "g", "b", "depth"]``
-``fastobstacle.input_color``   name     order of the colour channels the network was trained on: ``rgb``/``bgr``
-``fastobstacle.letterbox``     JSON     detectors: ``true`` = letterbox (aspect kept), ``false`` = plain resize
-``fastobstacle.pad_value``     JSON     detectors: letterbox padding in uint8 units (114)
-``fastobstacle.input_scale``   JSON     uint8 pixels are multiplied by this first (``1/255``) …
-``fastobstacle.mean``          JSON     … then per colour channel ``(x − mean) / std`` (network order)
-``fastobstacle.std``           JSON
-``fastobstacle.output``        name     depth: ``metric``/``densedepth``/``inverse``/``relative_inverse``;
-                                        detectors: ``darknet``/``ultralytics``/``end2end`` (SPEC §7)
-``fastobstacle.boxes``         name     detectors: box encoding of the output rows (``cxcywh_input_pixels``)
-``fastobstacle.depth_scale``   JSON     depth: multiplier (``metric``) or numerator (``inverse``);
-                                        S2D: metres per unit of its depth input and output
-``fastobstacle.depth_min_m``   JSON     RGB-D detectors: the depth channel is linear uint8 over
-``fastobstacle.depth_max_m``   JSON     ``[depth_min_m, depth_max_m]`` metres, 0 = no depth (``fo.rgbd``)
-``fastobstacle.train``         JSON     provenance: training commands, seeds, data set generator commands
-``names``                      JSON     class names (the key Ultralytics also uses; a list or an index → name map)
-=============================  =======  ==========================================================================
+===============================  ====  ==========================================================================
+key                              type  meaning
+===============================  ====  ==========================================================================
+``fastobstacle.contract``        int   version of this key set (:data:`CONTRACT_VERSION`)
+``fastobstacle.task``            name  ``depth`` (RGB → depth), ``detect`` (YOLO), ``s2d`` (RGB + sparse → dense)
+``fastobstacle.input_size``      JSON  ``[height, width]`` the network takes (absent: any size)
+``fastobstacle.input_multiple``  JSON  height and width must be multiples of this (padded inside the loader)
+``fastobstacle.input_channels``  JSON  what each input channel is, e.g. ``["r", "g", "b", "depth"]``
+``fastobstacle.input_color``     name  order of the colour channels the network was trained on: ``rgb``/``bgr``
+``fastobstacle.letterbox``       JSON  detectors: ``true`` = letterbox (aspect kept), ``false`` = plain resize
+``fastobstacle.pad_value``       JSON  detectors: letterbox padding in uint8 units (114)
+``fastobstacle.input_scale``     JSON  uint8 pixels are multiplied by this first (``1/255``) …
+``fastobstacle.mean``            JSON  … then per colour channel ``(x − mean) / std`` (network order)
+``fastobstacle.std``             JSON
+``fastobstacle.output``          name  depth: ``metric``/``densedepth``/``inverse``/``relative_inverse``;
+                                       detectors: ``darknet``/``ultralytics``/``end2end`` (SPEC §7)
+``fastobstacle.boxes``           name  detectors: box encoding of the output rows (``cxcywh_input_pixels``)
+``fastobstacle.depth_scale``     JSON  depth: multiplier (``metric``) or numerator (``inverse``);
+                                       S2D: metres per unit of its depth input and output
+``fastobstacle.depth_min_m``     JSON  RGB-D detectors: the depth channel is linear uint8 over
+``fastobstacle.depth_max_m``     JSON  ``[depth_min_m, depth_max_m]`` metres, 0 = no depth (``fo.rgbd``)
+``fastobstacle.train``           JSON  provenance: training commands, seeds, data set generator commands
+``names``                        JSON  class names (the key Ultralytics also uses; a list or an index → name map)
+===============================  ====  ==========================================================================
 """
 
 from __future__ import annotations
