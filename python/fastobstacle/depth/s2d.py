@@ -10,39 +10,38 @@ reached through :func:`fastobstacle.densify`::
 
 from __future__ import annotations
 
-import json
 import logging
 import threading
 import time
-from importlib import resources
 from os import PathLike
-from pathlib import Path
 from typing import Any, Union
 
 import numpy as np
 
-from fastobstacle._validate import as_int
+from fastobstacle import _onnx
+from fastobstacle._validate import as_number
 from fastobstacle._core import InvalidInputError
 from fastobstacle.images import as_rgb_u8
 
 log = logging.getLogger(__name__)
 
-DEFAULT_MODEL = "s2d.onnx"
-#: The network's depth unit: it reads sparse depth / DEPTH_SCALE and predicts depth / DEPTH_SCALE (metres).
+#: The network's depth unit when the model does not record one (``fastobstacle.depth_scale``): it reads
+#: sparse depth / DEPTH_SCALE and predicts depth / DEPTH_SCALE (metres).
 DEPTH_SCALE = 10.0
 _MULTIPLE = 8  # three stride-2 stages
-
-
-def default_model_path() -> Path:
-    return Path(str(resources.files("fastobstacle") / "models" / DEFAULT_MODEL))
 
 
 class SparseToDense:
     """The Sparse-to-Dense network on onnxruntime. Safe to share between threads (onnxruntime sessions are)."""
 
-    def __init__(self, session: Any, *, depth_scale: float = DEPTH_SCALE) -> None:
+    def __init__(self, session: Any, *, depth_scale: float = DEPTH_SCALE, multiple: int = _MULTIPLE,
+                 color: str = "rgb") -> None:
         self.session = session
         self.depth_scale = float(depth_scale)
+        #: Height and width are padded to a multiple of this (the model's ``fastobstacle.input_multiple``).
+        self.multiple = int(multiple)
+        #: Colour order the network takes (``fastobstacle.input_color``); images are given in RGB order.
+        self.color = color
         self._input = session.get_inputs()[0].name
         shape = session.get_inputs()[0].shape
         if len(shape) != 4 or shape[1] != 5:
@@ -53,31 +52,25 @@ class SparseToDense:
 
     @classmethod
     def from_onnx(cls, path: Union[str, PathLike], *, threads: int | None = 2,
-                  providers: list[str] | None = None) -> SparseToDense:
-        """Loads a model; its depth scale comes from the JSON file beside it if there is one."""
-        import onnxruntime as ort
-
-        p = Path(path)
-        if not p.is_file():
-            raise FileNotFoundError(f"path: no ONNX model at {p}")
-        opts = ort.SessionOptions()
-        if threads is not None:
-            if as_int(threads, "threads") < 1:
-                raise InvalidInputError(f"threads: must be ≥ 1, got {threads}")
-            opts.intra_op_num_threads = int(threads)
-        # the detector runs right after this model: threads left spinning here would steal its cores
-        opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
-        scale = DEPTH_SCALE
-        meta = p.with_suffix(".json")
-        if meta.is_file():
-            scale = float(json.loads(meta.read_text()).get("depth_scale", DEPTH_SCALE))
-        session = ort.InferenceSession(str(p), sess_options=opts, providers=providers or ["CPUExecutionProvider"])
-        return cls(session, depth_scale=scale)
+                  providers: list[str] | None = None, depth_scale: float | None = None,
+                  spinning: bool = False) -> SparseToDense:
+        """Loads a model (:func:`fastobstacle._onnx.session`). ``depth_scale`` defaults to the model's
+        ``fastobstacle.depth_scale`` (else :data:`DEPTH_SCALE`); an explicit one that contradicts the model
+        is used, with a warning. Idle threads do not spin by default: the detector runs right after this
+        model, and threads left spinning here would steal its cores."""
+        session = _onnx.session(path, threads=threads, providers=providers, spinning=spinning)
+        c = _onnx.contract_of(session)
+        _onnx.check_task(c, "s2d", str(path))
+        scale = _onnx.resolve("depth_scale", depth_scale, c.depth_scale, DEPTH_SCALE, source=str(path))
+        scale = as_number(scale, "depth_scale")
+        if not (np.isfinite(scale) and scale > 0):
+            raise InvalidInputError(f"depth_scale: must be finite and > 0, got {scale}")
+        return cls(session, depth_scale=scale, multiple=c.input_multiple or _MULTIPLE, color=c.input_color or "rgb")
 
     @classmethod
     def default(cls, *, threads: int | None = 2) -> SparseToDense:
         """The shipped model."""
-        return cls.from_onnx(default_model_path(), threads=threads)
+        return cls.from_onnx(_onnx.packaged("s2d"), threads=threads)
 
     def predict(self, rgb: np.ndarray, sparse: np.ndarray, sample_mask: np.ndarray | None = None) -> np.ndarray:
         """Dense float32 (H, W) depth in metres from ``rgb`` (H, W, 3) uint8 **RGB order** and ``sparse``
@@ -96,9 +89,9 @@ class SparseToDense:
         if mask.shape != d.shape:
             raise InvalidInputError(f"sample_mask: expected shape {d.shape}, got {mask.shape}")
         h, w = d.shape
-        ph, pw = -h % _MULTIPLE, -w % _MULTIPLE
+        ph, pw = -h % self.multiple, -w % self.multiple
         x = np.zeros((1, 5, h + ph, w + pw), np.float32)
-        x[0, :3, :h, :w] = img.transpose(2, 0, 1) * np.float32(1 / 255)
+        x[0, :3, :h, :w] = (img if self.color == "rgb" else img[..., ::-1]).transpose(2, 0, 1) * np.float32(1 / 255)
         x[0, 3, :h, :w] = np.where(mask, d, 0) / self.depth_scale
         x[0, 4, :h, :w] = mask
         if ph or pw:
