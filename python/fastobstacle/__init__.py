@@ -62,6 +62,7 @@ _EXPORTS = {
     "FastObstacleError": "fastobstacle.errors",
     "InternalError": "fastobstacle.errors",
     "InvalidInputError": "fastobstacle.errors",
+    "ModelNotFoundError": "fastobstacle.errors",
     "TelloLinkError": "fastobstacle.errors",
     # geometry
     "Pinhole": "fastobstacle.geometry.camera",

@@ -58,6 +58,7 @@ from pathlib import Path
 from typing import Any, Union
 
 from fastobstacle._core import InvalidInputError
+from fastobstacle.errors import ModelNotFoundError
 from fastobstacle._validate import as_int
 
 log = logging.getLogger(__name__)
@@ -99,11 +100,6 @@ PACKAGED: dict[str, str] = {
 }
 
 StrPath = Union[str, PathLike]
-
-
-class ModelNotFoundError(InvalidInputError, FileNotFoundError):
-    """No model file where one was given: an :class:`~fastobstacle.InvalidInputError` (the argument was wrong)
-    and a ``FileNotFoundError``."""
 
 
 # ------------------------------------------------------------------------------------------ the contract

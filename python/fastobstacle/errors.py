@@ -2,6 +2,7 @@
 
 - :class:`FastObstacleError` — the root: catch it to catch everything the library raises on purpose.
 - :class:`InvalidInputError` (also a ``ValueError``) — an argument was wrong; the message names it.
+  :class:`ModelNotFoundError` (also a ``FileNotFoundError``) when no model file is where one was given.
 - :class:`InternalError` — a bug of ours (a Rust panic turned into an exception); please report it.
 - :class:`TelloLinkError` (also a ``RuntimeError``) — the drone link could not do what was asked;
   :class:`TelloCommandError` when the drone answered something else, :class:`TelloTimeout` when it did not answer.
@@ -12,6 +13,11 @@ Wrong *types* (a string where a number belongs) raise the built-in ``TypeError``
 from __future__ import annotations
 
 from fastobstacle._core import FastObstacleError, InternalError, InvalidInputError
+
+
+class ModelNotFoundError(InvalidInputError, FileNotFoundError):
+    """No model file where one was given: an :class:`InvalidInputError` (the argument was wrong) and a
+    ``FileNotFoundError``."""
 
 
 class TelloLinkError(FastObstacleError, RuntimeError):
@@ -26,4 +32,4 @@ class TelloTimeout(TelloLinkError):
     """No reply came within the command's time-out."""
 
 
-__all__ = ["FastObstacleError", "InternalError", "InvalidInputError", "TelloCommandError", "TelloLinkError", "TelloTimeout"]
+__all__ = ["FastObstacleError", "InternalError", "InvalidInputError", "ModelNotFoundError", "TelloCommandError", "TelloLinkError", "TelloTimeout"]
