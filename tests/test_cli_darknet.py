@@ -38,7 +38,8 @@ def test_darknet2onnx_reports_wrong_weights(tmp_path):
     (tmp_path / "m.cfg").write_text(SMALL)
     write_weights_file(tmp_path / "m.weights", [np.zeros(SMALL_FLOATS - 3, np.float32)])
     out = run("darknet2onnx", str(tmp_path / "m.cfg"), str(tmp_path / "m.weights"), str(tmp_path / "m.onnx"))
-    assert out.returncode == 2
+    assert out.returncode == 1   # a runtime failure (bad file contents); 2 is kept for usage errors
+    assert out.stderr.count("\n") == 1 and "Traceback" not in out.stderr   # one line
     assert f"expected {SMALL_FLOATS} float32 parameters" in out.stderr and f"found {SMALL_FLOATS - 3}" in out.stderr
     assert not (tmp_path / "m.onnx").exists()
 

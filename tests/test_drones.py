@@ -204,7 +204,12 @@ def test_eval_detect_cli(sample, tmp_path, capsys):
     direct = evaluate(preds, [f.boxes for f in ds.frames], conf=0.2, iou_threshold=0.5)
     got = report["results"]["s2d_filtered"]["metrics"]
     assert got["tp"] == direct.tp and got["n_pred"] == direct.n_pred and got["n_gt"] == direct.n_gt == 5
-    assert got["ap"] == pytest.approx(direct.ap)
+    # AP is over every detection down to score 0.001 (the detector run that low), the rest at conf 0.2
+    low = fo.DroneFinder.default("s2d_filtered", conf=0.001)
+    preds_low = [low.detect(f.rgb, points=f.points, T_cam_from_lidar=ds.T_cam_from_lidar, camera=ds.camera)
+                 for f in ds.frames]
+    assert got["ap"] == pytest.approx(evaluate(preds_low, [f.boxes for f in ds.frames], conf=0.001, iou_threshold=0.5).ap)
+    assert got["ap_at_conf"] == pytest.approx(direct.ap)
     # recall per distance bin adds up to the overall recall
     bins = report["results"]["s2d_filtered"]["recall_by_distance"]
     assert sum(b["n_gt"] for b in bins) == 5

@@ -343,4 +343,4 @@ def test_fly_cli_needs_one_mode():
     from fastobstacle.cli import main
 
     assert main(["fly"]) == 2
-    assert main(["fly", "--sim", "--soak", "100"]) == 2
+    assert main(["fly", "sim", "--soak", "100"]) == 2   # one mode: sim, tello or soak, each a subcommand

@@ -26,6 +26,7 @@ def test_lidar_view_writes_the_picture(tmp_path, layout, shape, capsys):
 def test_lidar_view_reports_bad_input(tmp_path, capsys):
     _write_frame(tmp_path / "frame")
     (tmp_path / "frame" / "000007.png").unlink()
-    assert main(["lidar-view", str(tmp_path / "frame"), "--out", str(tmp_path / "v.png")]) == 2
+    # a runtime failure (the frame lacks its image): exit 1; 2 is kept for usage errors
+    assert main(["lidar-view", str(tmp_path / "frame"), "--out", str(tmp_path / "v.png")]) == 1
     assert "error" in capsys.readouterr().err
     assert not (tmp_path / "v.png").exists()

@@ -20,6 +20,7 @@ _EXPORTS = {
     "default_model_path": ".drones",
     "DroneConfig": ".drones",
     "DroneFinder": ".drones",
+    "build_finders": ".drones",
     "metrics": ".metrics",
     "DetectionMetrics": ".metrics",
     "ImageMatches": ".metrics",

@@ -26,6 +26,7 @@ import time
 from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -195,3 +196,21 @@ class DroneFinder:
         timings = {"projection": (t1 - t0) * 1e3, "densify": (t2 - t1) * 1e3, **dets.timings_ms}
         timings["total"] = (time.perf_counter() - t0) * 1e3
         return replace(dets, timings_ms=timings)
+
+
+def build_finders(inputs: Sequence[str], *, models: Mapping[str, str | Path] | None = None, conf: float = 0.2,
+                  threads: int | None = 2) -> dict[str, DroneFinder]:
+    """One :class:`DroneFinder` per input name, sharing one :class:`Detector` per channel count.
+
+    ``models``: ``{"rgb": path, "rgbd": path}`` overrides of the shipped 3- and 4-channel detectors (either
+    key may be left out). ``conf`` is the detectors' score threshold (for AP, build them low, e.g. 0.001)."""
+    paths = {3: default_model_path(3), 4: default_model_path(4)}
+    for key, value in (models or {}).items():
+        if key not in ("rgb", "rgbd"):
+            raise InvalidInputError(f"models: keys are 'rgb' and 'rgbd', got {key!r}")
+        paths[3 if key == "rgb" else 4] = Path(value)
+    kinds = [_kind(k) for k in inputs]
+    config = {k: DroneConfig(input=k, conf=conf, threads=threads) for k in kinds}   # validates conf, threads
+    detectors = {c: Detector.from_onnx(paths[c], channels=c, conf=conf, letterbox=False, threads=threads)
+                 for c in {channels_of(k) for k in kinds}}
+    return {k: DroneFinder(detectors[channels_of(k)], config[k]) for k in kinds}

@@ -3,13 +3,13 @@ metrics, printed beside the paper's Table 1."""
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
+from fastobstacle._report import format_table as format_table_, write_json as write_json_
 from fastobstacle.depth.metrics import PAPER_TABLE1, DepthMetrics, constant_baseline, floor_prior_baseline
 
 Predictor = Callable[[np.ndarray], np.ndarray]
@@ -38,18 +38,14 @@ def baselines(median_depth: float, *, camera_height: float = 1.0, hfov_deg: floa
 def format_table(results: dict[str, dict[str, float]], *, swapped_rel: bool = False, with_paper: bool = True) -> str:
     """A markdown table of our rows, then the paper's Table 1 (NYU-Depth v2) for comparison."""
     rel_key = "rel_swapped" if swapped_rel else "rel"
-    head = f"| method | δ1 ↑ | δ2 ↑ | δ3 ↑ | REL{' (swapped)' if swapped_rel else ''} ↓ | RMS ↓ | log10 ↓ |"
-    lines = [head, "|---|---:|---:|---:|---:|---:|---:|"]
-    for name, m in results.items():
-        lines.append(f"| {name} | {m['delta1']:.3f} | {m['delta2']:.3f} | {m['delta3']:.3f} | {m[rel_key]:.3f} | "
-                     f"{m['rms']:.3f} | {m['log10']:.3f} |")
+    header = ["method", "δ1 ↑", "δ2 ↑", "δ3 ↑", f"REL{' (swapped)' if swapped_rel else ''} ↓", "RMS ↓", "log10 ↓"]
+    row = lambda name, m, rel: [name] + [f"{m[k]:.3f}" for k in ("delta1", "delta2", "delta3", rel, "rms", "log10")]  # noqa: E731
+    rows = [row(name, m, rel_key) for name, m in results.items()]
     if with_paper:
-        for name, m in PAPER_TABLE1.items():
-            lines.append(f"| *{name}, NYU-Depth v2 (paper)* | {m['delta1']:.3f} | {m['delta2']:.3f} | {m['delta3']:.3f} | "
-                         f"{m['rel']:.3f} | {m['rms']:.3f} | {m['log10']:.3f} |")
-    return "\n".join(lines)
+        rows += [row(f"*{name}, NYU-Depth v2 (paper)*", m, "rel") for name, m in PAPER_TABLE1.items()]
+    return format_table_(header, rows, markdown=True)
 
 
 def write_json(path: Path, results: dict, **meta) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps({"results": results, **meta}, indent=2) + "\n")
+    """``{"results": results, **meta}`` as JSON (:func:`fastobstacle._report.write_json`)."""
+    write_json_(path, {"results": results, **meta})

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fastobstacle._core import InvalidInputError
+from fastobstacle._report import format_table
 from fastobstacle.obstacles.config import obstacle_config
 from fastobstacle.obstacles.algorithm1 import ObstacleDetector
 from fastobstacle.obstacles.parallax import MotionParallax, ParallaxConfig
@@ -212,11 +213,8 @@ def confusion(verdicts: list[FlightVerdict]) -> dict:
 
 def format_tables(result: dict) -> str:
     """The confusion tables beside the paper's, as text."""
-    lines = []
     p = result["paper"]
-    lines.append(f"{'mode':<18} {'category':<14} {'flights':>7} {'correct':>7} {'FP':>4} {'FN':>4}")
-    lines.append(f"{'paper (SPEC §8)':<18} {'total':<14} {p['flights']:>7} {p['correct']:>7} {p['fp']:>4} {p['fn']:>4}")
+    rows = [["paper (SPEC §8)", "total", p["flights"], p["correct"], p["fp"], p["fn"]]]
     for m, table in result["tables"].items():
-        for c, row in table.items():
-            lines.append(f"{m:<18} {c:<14} {row['flights']:>7} {row['correct']:>7} {row['fp']:>4} {row['fn']:>4}")
-    return "\n".join(lines)
+        rows += [[m, c, row["flights"], row["correct"], row["fp"], row["fn"]] for c, row in table.items()]
+    return format_table(["mode", "category", "flights", "correct", "FP", "FN"], rows, align="<<>>>>")

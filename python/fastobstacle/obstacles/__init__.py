@@ -18,6 +18,8 @@ _EXPORTS = {
     "CENTER_ROI_THRESHOLD": ".config",
     "PATH_ROI_THRESHOLD": ".config",
     "obstacle_config": ".config",
+    "batch": ".batch",
+    "detect_depth_frames": ".batch",
     "dbscan": ".dbscan",
     "dbscan_grid": ".dbscan",
     "fusion": ".fusion",

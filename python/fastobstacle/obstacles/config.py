@@ -129,19 +129,24 @@ CENTER_ROI_THRESHOLD = 0.2
 PATH_ROI_THRESHOLD = 0.1
 
 
-def obstacle_config(preset: str, *, input_shape: tuple[int, int] = (240, 320), stop_distance: float = 1.5) -> ObstacleConfig:
-    """The Algorithm 1 parameters of a flying preset (:data:`PRESETS`)."""
+def obstacle_config(preset: str, *, input_shape: tuple[int, int] = (240, 320), stop_distance: float = 1.5,
+                    depth_range: tuple[float, float] | None = None) -> ObstacleConfig:
+    """The Algorithm 1 parameters of a preset (:data:`PRESETS`) for depth maps of ``input_shape`` (rows,
+    columns). ``depth_range``: (near, far) of the metric presets, in the depth maps' units (default 0.2, 10 m);
+    ``reference`` normalises per frame and takes none."""
+    if preset not in PRESETS:
+        raise InvalidInputError(f"preset: expected one of {PRESETS}, got {preset!r}")
     if preset == "reference":
+        if depth_range is not None:
+            raise InvalidInputError("depth_range: the reference preset normalises each frame (min–max); "
+                                    "a fixed depth range needs a metric preset (metric, center, path)")
         return ObstacleConfig.reference(input_shape)
+    near, far = (0.2, 10.0) if depth_range is None else as_pair(depth_range, "depth_range")
+    metric = ObstacleConfig.metric(near, far, stop_distance=stop_distance, input_shape=input_shape)
     if preset == "metric":
-        return ObstacleConfig.metric(0.2, 10.0, stop_distance=stop_distance, input_shape=input_shape)
+        return metric
     if preset == "center":
-        return replace(ObstacleConfig.metric(0.2, 10.0, stop_distance=stop_distance, input_shape=input_shape), roi=CENTER_ROI,
-                       roi_threshold=CENTER_ROI_THRESHOLD)
-    if preset == "path":
-        metric = ObstacleConfig.metric(0.2, 10.0, stop_distance=stop_distance, input_shape=input_shape)
-        near, far = metric.depth_range  # type: ignore[misc]
-        level = lambda d: (d - near) / (far - near) * 255.0  # noqa: E731  (metres → the grid's 0..255)
-        return replace(metric, roi=CENTER_ROI, roi_threshold=PATH_ROI_THRESHOLD, pixel_max_depth=level(stop_distance),
-                       max_mean_depth=min(level(2.0 * stop_distance), 255.0))
-    raise InvalidInputError(f"preset: expected one of {PRESETS}, got {preset!r}")
+        return replace(metric, roi=CENTER_ROI, roi_threshold=CENTER_ROI_THRESHOLD)
+    level = lambda d: (d - near) / (far - near) * 255.0  # noqa: E731  (depth units → the grid's 0..255)
+    return replace(metric, roi=CENTER_ROI, roi_threshold=PATH_ROI_THRESHOLD, pixel_max_depth=level(stop_distance),
+                   max_mean_depth=min(level(2.0 * stop_distance), 255.0))

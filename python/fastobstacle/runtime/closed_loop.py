@@ -216,6 +216,24 @@ def scenarios(n: int, *, seed: int = 0, kinds: tuple[str, ...] = ("static", "wal
     return out
 
 
+SCENARIO_KINDS = ("static", "walls_windows")
+
+
+def scenario_set(spec: str = "any", *, count: int = 20, seed: int = 0, glass: bool = False) -> list[Scenario]:
+    """The scenarios ``fly sim --scenario`` names: ``static``, ``walls_windows`` or ``any`` (both, alternating)
+    — ``count`` of them from ``seed`` (:func:`scenarios`) — or one flight by name, ``static-2`` (kind-seed)."""
+    if spec in SCENARIO_KINDS + ("any",):
+        kinds = SCENARIO_KINDS if spec == "any" else (spec,)
+        return scenarios(count, seed=seed, kinds=kinds, glass=glass)
+    kind, _, num = str(spec).rpartition("-")
+    if kind not in SCENARIO_KINDS or not num.isdigit():
+        raise InvalidInputError(f"scenario: expected static, walls_windows, any or a name like static-2, got {spec!r}")
+    from fastobstacle.sim import make_flight
+
+    f = make_flight(kind, int(num))
+    return [Scenario(spec, kind, int(num), f.scene, tuple(float(v) for v in f.trajectory.positions[0]))]  # type: ignore[arg-type]
+
+
 # ------------------------------------------------------------------------------------------------ sim loop
 
 @dataclass(frozen=True)
@@ -486,6 +504,14 @@ def summarize(results: list[RunResult]) -> dict:
             "perception_ms": _describe([r.perception_ms_mean for r in rs]),
         }
     return out
+
+
+def sim_report(config: FlyConfig, results: list[RunResult]) -> dict:
+    """The report of a series of ``fly sim`` runs: the configuration, :func:`summarize`'s summary, every run."""
+    return {"config": {"speed": config.speed, "perception": config.perception, "motion_cue": config.motion_cue,
+                       "preset": config.preset, "stop_distance": config.stop_distance,
+                       "on_obstacle": config.safety.on_obstacle},
+            "summary": summarize(results), "runs": [r.to_dict() for r in results]}
 
 
 def _describe(values: list[float]) -> dict | None:

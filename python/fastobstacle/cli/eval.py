@@ -1,0 +1,188 @@
+"""``fastobstacle eval depth | detect | flights``: the benchmarks, printed beside the published numbers."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from fastobstacle.cli._args import existing_dir, existing_file, fraction, parse_size, positive_float, positive_int
+from fastobstacle.errors import InvalidInputError
+
+
+def cmd_depth(args: argparse.Namespace) -> int:
+    from fastobstacle.depth.model import DepthModel
+    from fastobstacle.eval.depth import baselines, evaluate, format_table, write_json
+    from fastobstacle.io.depth_files import find_rgbd_pairs, read_rgbd_pair
+
+    if args.data is None and not args.middlebury:
+        args.parser.error("give --data DIR and/or --middlebury")
+    if args.model is None:
+        model = DepthModel.default(threads=args.threads)
+    else:
+        size = (args.input_size[1], args.input_size[0]) if args.input_size else None   # WxH → (height, width)
+        model = DepthModel.from_onnx(args.model, input_size=size, color=args.color, output=args.encoding, threads=args.threads)
+    sets: dict[str, tuple[list, int]] = {}
+    if args.data is not None:
+        pairs = find_rgbd_pairs(args.data)
+        if not pairs:
+            raise InvalidInputError(f"--data: no rgb/depth PNG pairs under {args.data}")
+        pairs = pairs[: args.max_images] if args.max_images else pairs
+        sets[str(args.data)] = ([read_rgbd_pair(r, d) for r, d in pairs], len(pairs))
+    if args.middlebury:
+        from fastobstacle.io.middlebury import middlebury_motorcycle
+
+        sets["Middlebury 2014 Motorcycle (real)"] = ([middlebury_motorcycle()], 1)
+    report = {}
+    for name, (samples, n) in sets.items():
+        predictors = {f"fastobstacle model ({Path(model.source).name})": lambda rgb: model.predict(rgb, color="rgb").depth}
+        if not args.no_baselines:
+            med = float(np.nanmedian(np.concatenate([d[np.isfinite(d)].ravel() for _, d in samples])))
+            predictors.update(baselines(med, camera_height=args.camera_height))
+        results = evaluate(samples, predictors, align=args.align, min_depth=args.min_depth, max_depth=args.max_depth, total=n)
+        report[name] = results
+        print(f"\n{name}: {n} image(s), align={args.align}\n")
+        print(format_table(results, swapped_rel=args.swapped_rel))
+    if args.json:
+        write_json(args.json, report, model=model.source, align=args.align, min_depth=args.min_depth, max_depth=args.max_depth)
+        print(f"\nwrote {args.json}")
+    return 0
+
+
+def cmd_detect(args: argparse.Namespace) -> int:
+    import cv2
+    from tqdm import tqdm
+
+    from fastobstacle.cli.drones import finders
+    from fastobstacle.eval.detect import AP_CONF, evaluate_inputs, format_table, recall_plot, write_report
+    from fastobstacle.io.drone_set import load_drone_set
+
+    ds = load_drone_set(args.data, max_images=args.max_images)
+    if not ds.frames:
+        raise InvalidInputError(f"--data: no frames in {args.data}")
+    ap_conf = min(AP_CONF, args.conf)
+    fs = finders(args, args.inputs, ap_conf)   # detectors keep everything down to the AP threshold
+    # one untimed frame per input first: onnxruntime's first run allocates, and the S2D model loads
+    fr = ds.frames[0]
+    for f in fs.values():
+        f.detect(fr.rgb, points=fr.points, T_cam_from_lidar=ds.T_cam_from_lidar, camera=ds.camera)
+    results = evaluate_inputs(ds, fs, conf=args.conf, iou_threshold=args.iou, ap_conf=ap_conf,
+                              progress=lambda it, desc: tqdm(it, desc=desc, unit="frame", total=len(ds.frames)))
+    n_gt = sum(len(f.boxes) for f in ds.frames)
+    print(f"\n{args.data}: {len(ds.frames)} frames, {n_gt} drones; conf {args.conf}, IoU {args.iou}; "
+          f"ms = median whole path (projection + densify + detector at score ≥ {ap_conf:g}), {args.threads} threads\n")
+    print(format_table(results))
+    args.out.mkdir(parents=True, exist_ok=True)
+    plot = args.out / "recall_vs_distance.png"
+    if not cv2.imwrite(str(plot), recall_plot(results)):
+        raise OSError(f"could not write {plot}")
+    report = args.json or args.out / "eval_detect.json"
+    write_report(report, results, data=str(args.data), frames=len(ds.frames), conf=args.conf, ap_conf=ap_conf,
+                 iou=args.iou, threads=args.threads)
+    print(f"\nwrote {plot} and {report}")
+    return 0
+
+
+def cmd_flights(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from fastobstacle._report import write_json
+    from fastobstacle.eval import flights as ef
+
+    counts = dict(ef.COUNTS)
+    if args.per_category is not None:
+        counts = {c: args.per_category for c in counts}
+    plan = ef.flight_plan(counts, seed=args.seed, limit=args.limit)
+    modes = tuple(args.modes) if args.modes else ef.DEFAULT_MODES
+    with tqdm(total=len(plan), desc="eval flights", unit="flight") as bar:
+        res = ef.evaluate_flights(plan, modes=modes, fps=args.fps, width=args.size[0], height=args.size[1],
+                                  threads=args.threads, progress=bar.update)
+    print(ef.format_tables(res))
+    print(f"{res['flights']} flights, {res['frames']} frames, {res['timing_s']['wall']} s ({res['timing_s']['per_frame_ms']} ms per frame)")
+    if args.json:
+        write_json(args.json, res)
+        print(f"wrote {args.json}")
+    return 0
+
+
+def flight_modes() -> list[str]:
+    """Every ``eval flights`` mode: each depth source with each preset (from the library)."""
+    from fastobstacle.eval.flights import SOURCES
+    from fastobstacle.obstacles.config import PRESETS
+
+    return [f"{s}-{p}" for s in SOURCES for p in PRESETS]
+
+
+def add_parsers(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
+    from fastobstacle.detection.drones import INPUTS
+    from fastobstacle.eval.flights import DEFAULT_MODES, SOURCES
+    from fastobstacle.obstacles.config import PRESETS
+
+    ev = sub.add_parser("eval", parents=[common], help="benchmarks: depth model, drone detection, SPEC §8's flights",
+                        description="Benchmarks, printed beside the published numbers.")
+    evsub = ev.add_subparsers(dest="what", required=True, metavar="{depth,detect,flights}")
+
+    ed = evsub.add_parser("depth", parents=[common], help="depth model metrics (SPEC §3) beside the paper's Table 1",
+                          description="A depth model (the shipped one or --model) and two trivial baselines on RGB + "
+                          "depth pairs, with SPEC §3's metrics beside the paper's Table 1.")
+    ed.add_argument("--data", type=existing_dir, default=None, help="folder of rgb/depth PNG pairs (depth uint16 mm)")
+    ed.add_argument("--middlebury", action="store_true", help="also the real Middlebury 2014 Motorcycle pair (scikit-image)")
+    ed.add_argument("--model", type=existing_file, default=None, help="ONNX depth model (default: the shipped one)")
+    ed.add_argument("--encoding", default="metric", choices=["metric", "densedepth", "inverse", "relative_inverse"],
+                    help="output encoding of --model (default: %(default)s)")
+    ed.add_argument("--input-size", type=parse_size, metavar="WxH", default=None,
+                    help="input width x height of --model, e.g. 320x240 (default: read from the model)")
+    ed.add_argument("--color", choices=["rgb", "bgr"], default="rgb",
+                    help="channel order --model was trained on (default: %(default)s)")
+    ed.add_argument("--align", choices=["none", "median", "scale_shift", "scale_shift_inverse"], default="none",
+                    help="align predictions to the ground truth first, for relative models (default: %(default)s)")
+    ed.add_argument("--swapped-rel", action="store_true", help="report the reference code's swapped REL, mean(|p-g|/p)")
+    ed.add_argument("--min-depth", type=float, default=0.1,
+                    help="ground truth nearer than this is not scored, m (default: %(default)s)")
+    ed.add_argument("--max-depth", type=float, default=10.0,
+                    help="ground truth farther than this is not scored, m (default: %(default)s)")
+    ed.add_argument("--camera-height", type=positive_float, default=1.0,
+                    help="floor-prior baseline's camera height, m (default: %(default)s)")
+    ed.add_argument("--no-baselines", action="store_true", help="skip the constant and floor-prior baselines")
+    ed.add_argument("--max-images", type=positive_int, default=None, help="at most this many pairs of --data (default: all)")
+    ed.add_argument("--threads", type=positive_int, default=2, help="onnxruntime threads (default: %(default)s)")
+    ed.add_argument("--json", type=Path, default=None, help="write the results as JSON")
+    ed.set_defaults(func=cmd_depth, parser=ed)
+
+    edd = evsub.add_parser("detect", parents=[common], help="drone detection on the thesis's five inputs beside its Tables 3.1/3.2",
+                           description="Runs each input's whole path (LiDAR projection, densification, detector) over "
+                           "a `fastobstacle sim drones` folder; prints precision, recall and IoU at --conf, AP over "
+                           "every detection (score ≥ 0.001), and ms/frame beside the thesis's numbers; writes "
+                           "recall_vs_distance.png and JSON.")
+    edd.add_argument("--data", type=existing_dir, required=True, help="a `fastobstacle sim drones` folder")
+    from fastobstacle.cli.drones import add_models_arg
+
+    add_models_arg(edd)
+    edd.add_argument("--inputs", nargs="+", default=list(INPUTS), choices=INPUTS, help="inputs to run (default: all five)")
+    edd.add_argument("--conf", type=fraction, default=0.2,
+                     help="score threshold of precision, recall and IoU (default: %(default)s, the thesis's); "
+                          "AP is over every detection down to 0.001")
+    edd.add_argument("--iou", type=fraction, default=0.5, help="match IoU (default: %(default)s)")
+    edd.add_argument("--max-images", type=positive_int, default=None, help="at most this many frames (default: all)")
+    edd.add_argument("--threads", type=positive_int, default=2, help="onnxruntime threads (default: %(default)s)")
+    edd.add_argument("--out", type=Path, default=Path("fastobstacle-eval"), help="folder for the plot and JSON (default: %(default)s)")
+    edd.add_argument("--json", type=Path, default=None, help="JSON report path (default: OUT/eval_detect.json)")
+    edd.set_defaults(func=cmd_detect)
+
+    efl = evsub.add_parser("flights", parents=[common], help="SPEC §8's flight benchmark in the simulated world (one verdict per flight)",
+                           description="SPEC §8's flights rendered frame by frame in the simulated world; one verdict "
+                           "per flight and mode (correct, FP, FN), beside the paper's table. Needs the sim extra.")
+    efl.add_argument("--per-category", type=int, default=None,
+                     help="flights per category instead of SPEC §8's counts (24 static + 10 walls_windows, 54, 24)")
+    efl.add_argument("--limit", type=positive_int, default=None, help="at most this many flights (round-robin over categories)")
+    efl.add_argument("--modes", nargs="+", default=None, choices=flight_modes(), metavar="MODE",
+                     help=f"SOURCE-PRESET with SOURCE one of {', '.join(SOURCES)} and PRESET one of {', '.join(PRESETS)} "
+                          f"(default: {' '.join(DEFAULT_MODES)})")
+    efl.add_argument("--fps", type=positive_float, default=10.0, help="frames per second along each flight (default: %(default)s)")
+    efl.add_argument("--size", type=parse_size, metavar="WxH", default=(320, 240),
+                     help="rendered image width x height (default: 320x240; depth is resized to 320x240 for Algorithm 1)")
+    efl.add_argument("--seed", type=int, default=0, help="seed of the flight plan, as `sim flights --seed` (default: %(default)s)")
+    efl.add_argument("--threads", type=positive_int, default=2, help="onnxruntime threads of the depth model (default: %(default)s)")
+    efl.add_argument("--json", type=Path, default=None, help="write the results (tables and every verdict) as JSON")
+    efl.set_defaults(func=cmd_flights)
