@@ -1,8 +1,7 @@
-"""Regenerating the shipped samples from the simulated world (``python -m fastobstacle.sim.samples``)."""
+"""Regenerating the shipped samples from the simulated world (``fastobstacle dev samples flight | drones OUT``)."""
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 import numpy as np
 from fastobstacle.io.samples import Flight, make_demo_sequence, save_flight, save_sequence
@@ -61,33 +60,3 @@ def make_drone_frames(out: str | Path, *, seed: int = 21, count: int = 6) -> Non
                         box_offsets=boff, distance=np.array([f.distance for f in ds.frames]),
                         names=np.array([f.name for f in ds.frames]), camera=np.array(cam.as_tuple(), np.float64),
                         T_cam_from_lidar=ds.T_cam_from_lidar, description=np.str_(desc))
-
-
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m fastobstacle.samples", description="Make the shipped sample data.")
-    sub = ap.add_subparsers(dest="what")
-    d = sub.add_parser("depth", help="the analytic depth sequence (demo --depth-only)")
-    d.add_argument("out", type=Path)
-    f = sub.add_parser("flight", help="the simulated RGB flight of `fastobstacle demo` (needs the sim extra)")
-    f.add_argument("out", type=Path)
-    f.add_argument("--seed", type=int, default=9)
-    r = sub.add_parser("drones", help="the RGB + LiDAR frames of `fastobstacle detect-drones` (needs the sim extra)")
-    r.add_argument("out", type=Path)
-    r.add_argument("--seed", type=int, default=21)
-    r.add_argument("--count", type=int, default=6)
-    args = ap.parse_args(argv)
-    if args.what == "flight":
-        fl = make_demo_flight(seed=args.seed)
-        save_flight(args.out, fl.frames, fl.fps, fl.obstacle_ahead, fl.description)
-    elif args.what == "drones":
-        make_drone_frames(args.out, seed=args.seed, count=args.count)
-    elif args.what == "depth":
-        save_sequence(args.out, make_demo_sequence())
-    else:
-        ap.error("say what to make: depth OUT, flight OUT or drones OUT")
-    print(f"wrote {args.out}")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
