@@ -5,11 +5,11 @@ module renders analytically: a pinhole camera with the Tello's 82.6° horizontal
 7.2 m long room past boxes of the sizes the paper's field test used (SPEC §8). Depth is z-depth in metres
 at the depth network's output size, 240 × 320. Regenerate the shipped file with::
 
-    python -m fastobstacle.samples depth python/fastobstacle/data/demo_depth.npz
+    fastobstacle dev samples depth python/fastobstacle/data/demo_depth.npz
 
 The drone-detection frames of ``fastobstacle detect-drones`` (RGB + LiDAR from the simulator) are made by::
 
-    python -m fastobstacle.samples drones python/fastobstacle/data/demo_drones.npz     # seed 21, 6 frames
+    fastobstacle dev samples drones python/fastobstacle/data/demo_drones.npz     # seed 21, 6 frames
 """
 
 from __future__ import annotations
@@ -145,7 +145,7 @@ def load_flight(path: str | Path) -> Flight:
 
 
 def demo_flight() -> Flight:
-    """The shipped RGB flight of ``fastobstacle demo`` (made by ``python -m fastobstacle.samples flight``)."""
+    """The shipped RGB flight of ``fastobstacle demo`` (made by ``fastobstacle dev samples flight``)."""
     with resources.as_file(resources.files("fastobstacle") / "data" / FLIGHT_FILE) as p:
         return load_flight(p)
 

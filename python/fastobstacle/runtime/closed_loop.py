@@ -238,7 +238,7 @@ def scenario_set(spec: str = "any", *, count: int = 20, seed: int = 0, glass: bo
 
 @dataclass(frozen=True)
 class FlyConfig:
-    """How ``fly --sim`` flies."""
+    """How ``fly sim`` flies."""
 
     #: rc forward speed of the scripted pilot (of 100; FakeTello: 100 = 3 m/s).
     speed: int = 20
