@@ -129,7 +129,7 @@ def test_eval_depth_gives_the_model_height_and_width(tmp_path, monkeypatch):
 # ------------------------------------------------------------------------------------------------ exit status
 
 def test_usage_errors_exit_2():
-    for argv in (["nope"], [], ["fly"], ["fly", "sim", "--host", "127.0.0.1"], ["fly", "soak"],
+    for argv in (["nope"], [], ["fly"], ["fly", "sim", "--host", "127.0.0.1"], ["fly", "soak"], ["fly", "soak", "50"],
                  ["detect", "--preset", "metrik", "x"], ["eval", "detect"]):
         assert main(argv) == 2, argv
     out = run("sim")

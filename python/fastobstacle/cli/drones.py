@@ -7,9 +7,7 @@ import argparse
 from pathlib import Path
 
 import cv2
-import numpy as np
 
-from fastobstacle._report import json_line
 from fastobstacle.cli._args import existing_dir, existing_file, existing_path, fraction, model_override, positive_int
 from fastobstacle.errors import InvalidInputError
 
@@ -23,6 +21,7 @@ def finders(args: argparse.Namespace, inputs: list[str], conf: float) -> dict:
 def cmd_detect_drones(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
+    from fastobstacle.detection.batch import detect_drone_frames
     from fastobstacle.detection.drones import LABELS
     from fastobstacle.io.samples import load_drone_frames
 
@@ -37,31 +36,11 @@ def cmd_detect_drones(args: argparse.Namespace) -> int:
         frames = list(zip(sample.names, sample.rgb, sample.points, sample.boxes))[: args.max_images]
         camera, T = sample.pinhole(), sample.T_cam_from_lidar
     finder = finders(args, [args.input], args.conf)[args.input]
-    args.out.mkdir(parents=True, exist_ok=True)
-    summary = args.out / "detections.jsonl"
-    found = 0
-    with summary.open("w", encoding="utf-8") as fh:
-        for name, rgb, points, gt in tqdm(frames, desc=f"detect-drones ({LABELS[args.input]})", unit="frame"):
-            dets = finder.detect(rgb, points=points, T_cam_from_lidar=T, camera=camera)
-            found += len(dets)
-            picture = dets.plot(color="rgb")[..., ::-1].copy()  # drawn in RGB, written as BGR
-            if not args.no_truth:
-                for b in gt:
-                    x1, y1, x2, y2 = (int(round(v)) for v in b)
-                    cv2.rectangle(picture, (x1, y1), (x2, y2), (255, 255, 255), 1, cv2.LINE_AA)
-            if args.input != "rgb":
-                # the depth channel the detector saw, beside the picture
-                depth = cv2.applyColorMap(dets.image[..., 3], cv2.COLORMAP_JET)
-                depth[dets.image[..., 3] == 0] = 0
-                picture = np.concatenate([picture, depth], axis=1)
-            path = args.out / f"{name}.png"
-            if not cv2.imwrite(str(path), picture):
-                raise OSError(f"could not write {path}")
-            fh.write(json_line({"frame": name, "input": args.input, "detections": dets.to_list(),
-                                "ground_truth_xyxy": [[float(v) for v in b] for b in gt],
-                                "timings_ms": {k: round(v, 3) for k, v in dets.timings_ms.items()}}))
+    records = detect_drone_frames(tqdm(frames, desc=f"detect-drones ({LABELS[args.input]})", unit="frame"), finder,
+                                  args.out, camera=camera, T_cam_from_lidar=T, draw_truth=not args.no_truth)
+    found = sum(len(r["detections"]) for r in records)
     print(f"{len(frames)} frames, {found} drones found ({LABELS[args.input]} input, conf {args.conf}); "
-          f"wrote annotated PNGs and {summary} to {args.out}")
+          f"wrote annotated PNGs and {args.out / 'detections.jsonl'} to {args.out}")
     return 0
 
 

@@ -10,6 +10,13 @@ from pathlib import Path
 from fastobstacle.cli._args import positive_float, positive_int
 
 
+def _soak_frames(text: str) -> int:
+    n = positive_int(text)
+    if n < 100:
+        raise argparse.ArgumentTypeError(f"the soak needs at least 100 frames, got {n}")
+    return n
+
+
 def _safety(args: argparse.Namespace):
     from fastobstacle.runtime.pipeline.safety import SafetyConfig
 
@@ -144,7 +151,7 @@ def add_parsers(sub: argparse._SubParsersAction, common: argparse.ArgumentParser
     k = fysub.add_parser("soak", parents=[common], help="the whole loop for N frames on 127.0.0.1, memory reported",
                          description="FakeTello (synthetic video) + djitellopy + the pipeline + the recorder, hovering "
                          "for N frames; samples RSS and traced Python memory and gives a verdict on growth.")
-    k.add_argument("frames", type=int, metavar="N", help="frames to run (at least 100)")
+    k.add_argument("frames", type=_soak_frames, metavar="N", help="frames to run (at least 100)")
     k.add_argument("--perception", choices=("model", "algorithm1"), default="model",
                    help="model: the depth model + Algorithm 1 (default); algorithm1: Algorithm 1 alone")
     tail(k, "fastobstacle-fly", 1)

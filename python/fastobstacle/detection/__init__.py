@@ -21,6 +21,8 @@ _EXPORTS = {
     "DroneConfig": ".drones",
     "DroneFinder": ".drones",
     "build_finders": ".drones",
+    "batch": ".batch",
+    "detect_drone_frames": ".batch",
     "metrics": ".metrics",
     "DetectionMetrics": ".metrics",
     "ImageMatches": ".metrics",

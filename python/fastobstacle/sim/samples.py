@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 import numpy as np
-from fastobstacle.io.samples import Flight, make_demo_sequence, save_flight, save_sequence
+from fastobstacle.io.samples import Flight
 
 
 def make_demo_flight(seed: int = 9, size: tuple[int, int] = (640, 480)) -> Flight:
