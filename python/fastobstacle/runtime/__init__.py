@@ -13,6 +13,8 @@ _EXPORTS = {
     "RunResult": ".closed_loop",
     "SimSession": ".closed_loop",
     "summarize": ".closed_loop",
+    "scenario_set": ".closed_loop",
+    "sim_report": ".closed_loop",
     "sim_flight_source": ".closed_loop",
     "fake_tello": ".fake_tello",
     "manual": ".manual",
