@@ -30,7 +30,6 @@ from fastobstacle.runtime.tello.controller import TelloController  # noqa: E402
 from fastobstacle.runtime.pipeline.sources import TelloSource  # noqa: E402
 from fastobstacle.runtime.tello.link import TelloLink, TelloLinkConfig  # noqa: E402
 from fastobstacle.runtime.fake_tello.server import FakeTello  # noqa: E402
-from fastobstacle.runtime.fake_tello.config import Faults  # noqa: E402
 
 
 def _ours_and_pipeline():
@@ -343,4 +342,4 @@ def test_fly_cli_needs_one_mode():
     from fastobstacle.cli import main
 
     assert main(["fly"]) == 2
-    assert main(["fly", "--sim", "--soak", "100"]) == 2
+    assert main(["fly", "sim", "--soak", "100"]) == 2   # one mode: sim, tello or soak, each a subcommand

@@ -49,7 +49,6 @@ from __future__ import annotations
 import logging
 
 from fastobstacle import _core
-from fastobstacle._core import FastObstacleError, InternalError, InvalidInputError
 from fastobstacle._lazy import attach
 
 __version__: str = _core.__version__

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from fastobstacle._core import InvalidInputError
 from fastobstacle._extras import require
 
 #: Calibration of Middlebury 2014 "Motorcycle" (perfect rectification): focal length, baseline, x-offset of

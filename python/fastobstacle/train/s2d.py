@@ -27,6 +27,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from fastobstacle._extras import require
 from fastobstacle._onnx import write_contract
 from fastobstacle.train.contracts import s2d_contract
 from fastobstacle.train.provenance import provenance
