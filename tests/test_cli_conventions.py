@@ -14,6 +14,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from fastobstacle._extras import MissingExtraError, install_hint
+
 import fastobstacle.cli as cli
 from fastobstacle import InvalidInputError
 from fastobstacle._report import format_table, write_json
@@ -196,7 +198,12 @@ def test_a_missing_optional_module_names_its_extra(monkeypatch, capsys, tmp_path
     assert main(["detect", str(tmp_path)]) == 1
     assert "pip install 'fastobstacle[convert]'" in capsys.readouterr().err
     for module, extra in (("skimage", "sim"), ("av", "tello"), ("torch", "train")):
-        assert cli.INSTALL_HINTS[module].startswith(f"'fastobstacle[{extra}]'")
+        assert install_hint(module).startswith(f"pip install 'fastobstacle[{extra}]'")
+    # the library's own MissingExtraError is printed as it is
+    monkeypatch.setattr(obstacles, "cmd_detect", _raising(MissingExtraError("mujoco", "fastobstacle.sim", "sim")))
+    assert main(["detect", str(tmp_path)]) == 1
+    err = capsys.readouterr().err
+    assert "fastobstacle.sim needs mujoco: pip install 'fastobstacle[sim]'" in err and err.count("\n") == 1
     # a module that belongs to no extra is a bug: the traceback
     monkeypatch.setattr(obstacles, "cmd_detect", _raising(ModuleNotFoundError("No module named 'nmupy'", name="nmupy")))
     with pytest.raises(ModuleNotFoundError):

@@ -20,10 +20,20 @@ EXTRAS: dict[str, str] = {
     "PIL": "tello",
     "torch": "train",
     "onnx": "convert",
+    "OpenGL": "sim",
+    "sklearn": "bench",
 }
 
 #: Extras whose install needs more than pip's resolver (djitellopy requires the GUI OpenCV; see the README).
 _AFTERWARDS = {"djitellopy": " && pip install --no-deps djitellopy==2.5.0"}
+
+
+def install_hint(module: str) -> str | None:
+    """``pip install …`` for the extra that brings ``module`` (a top-level name), or None if it is no extra's."""
+    top = module.split(".")[0]
+    if top not in EXTRAS:
+        return None
+    return f"pip install 'fastobstacle[{EXTRAS[top]}]'{_AFTERWARDS.get(top, '')}"
 
 
 class MissingExtraError(ImportError):

@@ -18,21 +18,9 @@ import sys
 import traceback
 
 from fastobstacle import __version__
+from fastobstacle._extras import MissingExtraError, install_hint
 
 log = logging.getLogger("fastobstacle.cli")
-
-#: What to ``pip install`` when an optional module is missing (by top-level module name).
-INSTALL_HINTS = {
-    "mujoco": "'fastobstacle[sim]'",
-    "skimage": "'fastobstacle[sim]'",
-    "OpenGL": "'fastobstacle[sim]'",
-    "av": "'fastobstacle[tello]'",
-    "PIL": "'fastobstacle[tello]'",
-    "djitellopy": "'fastobstacle[tello]' && pip install --no-deps djitellopy==2.5.0",
-    "onnx": "'fastobstacle[convert]'",
-    "torch": "'fastobstacle[train]'",
-    "sklearn": "'fastobstacle[bench]'",
-}
 
 #: The commands in the order of ``--help`` (``dev`` is left out of the list: it is for maintainers).
 COMMANDS = ("demo", "detect", "detect-drones", "darknet2onnx", "lidar-view", "eval", "sim", "fly")
@@ -71,7 +59,7 @@ def _missing_module(exc: BaseException) -> str | None:
     while e is not None and id(e) not in seen:
         seen.add(id(e))
         name = getattr(e, "name", None) if isinstance(e, ImportError) else None
-        if name and name.split(".")[0] in INSTALL_HINTS:
+        if name and install_hint(name) is not None:
             return name.split(".")[0]
         e = e.__cause__ or e.__context__
     return None
@@ -105,11 +93,13 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("fastobstacle: interrupted", file=sys.stderr)
         return 130
+    except MissingExtraError as exc:   # the library already says what to install
+        return _fail(str(exc), exc, verbose)
     except ImportError as exc:
         module = _missing_module(exc)
         if module is None:
             raise   # not an optional extra: a bug, with its traceback
-        return _fail(f"{exc} — this needs the optional package {module!r}: pip install {INSTALL_HINTS[module]}",
+        return _fail(f"{exc} — this needs the optional package {module!r}: {install_hint(module)}",
                      exc, verbose)
     except (FastObstacleError, OSError) as exc:
         return _fail(str(exc) or type(exc).__name__, exc, verbose)
