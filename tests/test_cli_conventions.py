@@ -16,7 +16,6 @@ import pytest
 
 from fastobstacle._extras import MissingExtraError, install_hint
 
-import fastobstacle.cli as cli
 from fastobstacle import InvalidInputError
 from fastobstacle._report import format_table, write_json
 from fastobstacle.cli import build_parser, main
