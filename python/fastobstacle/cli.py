@@ -341,6 +341,7 @@ def _cmd_eval_detect(args: argparse.Namespace) -> int:
 
 
 def _cmd_detect_drones(args: argparse.Namespace) -> int:
+    from fastobstacle._drawing import depth_to_jet
     from fastobstacle.detection.drones import LABELS
     from fastobstacle.io.samples import load_drone_frames
 
@@ -369,8 +370,7 @@ def _cmd_detect_drones(args: argparse.Namespace) -> int:
                     cv2.rectangle(picture, (x1, y1), (x2, y2), (255, 255, 255), 1, cv2.LINE_AA)
             if args.input != "rgb":
                 # the depth channel the detector saw, beside the picture
-                depth = cv2.applyColorMap(dets.image[..., 3], cv2.COLORMAP_JET)
-                depth[dets.image[..., 3] == 0] = 0
+                depth = depth_to_jet(dets.image[..., 3], range=(0, 255))  # 0 = no depth: black
                 picture = np.concatenate([picture, depth], axis=1)
             path = args.out / f"{name}.png"
             if not cv2.imwrite(str(path), picture):

@@ -52,7 +52,7 @@ class DepthResult:
 
     def plot(self) -> np.ndarray:
         """The depth in the JET colour map, BGR."""
-        from fastobstacle.viz.panels import depth_to_jet
+        from fastobstacle._drawing import depth_to_jet
 
         return depth_to_jet(self.depth)
 

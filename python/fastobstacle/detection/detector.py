@@ -150,7 +150,7 @@ class Detections:
         :meth:`Detector.detect`) and the picture comes back in that order. Of a 4-channel image the first three
         channels (the colour) are drawn on.
         """
-        from fastobstacle.viz.panels import draw_detections
+        from fastobstacle.detection.plot import draw_detections
 
         img = self.image if image is None else image
         if img is None:

@@ -76,7 +76,7 @@ class ObstacleResult:
     def plot(self, depth: np.ndarray | None = None, *, height: int = 240) -> np.ndarray:
         """A BGR picture in the paper's layout: depth in JET (the input map if given, else the grid) beside
         the obstacle map, with the ROI drawn red on an obstacle and green otherwise."""
-        from fastobstacle.viz.panels import obstacle_panel
+        from fastobstacle.obstacles.plot import obstacle_panel
 
         return obstacle_panel(self, depth, height=height)
 

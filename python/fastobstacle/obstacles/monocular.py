@@ -32,7 +32,7 @@ class MonocularResult:
 
     def plot(self, image: np.ndarray, *, color: str = "rgb", height: int = 240) -> np.ndarray:
         """The paper's layout, BGR: the frame | depth in JET | obstacle map with the ROI red or green."""
-        from fastobstacle.viz.panels import monocular_panel
+        from fastobstacle.obstacles.plot import monocular_panel
 
         return monocular_panel(self, image, color=color, height=height)
 

@@ -169,20 +169,11 @@ class ParallaxResult:
         return float(self.points[self.in_path, 2].min()) if self.count else math.inf
 
     def plot(self, image: np.ndarray, *, max_depth: float = 5.0) -> np.ndarray:
-        """BGR copy of ``image`` (RGB) with the measured points, coloured near (red) to far (blue), ringed white
-        where they are in the path, and the verdict."""
-        out = np.ascontiguousarray(image[..., ::-1]) if image.ndim == 3 else cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
-        if len(self.points):
-            level = np.clip(self.points[:, 2] / max_depth, 0, 1)
-            colours = cv2.applyColorMap((level * 255).astype(np.uint8).reshape(-1, 1), cv2.COLORMAP_JET).reshape(-1, 3)
-            for (u, v), c, hit in zip(self.pixels, colours, self.in_path):
-                cv2.circle(out, (int(round(u)), int(round(v))), 2, tuple(int(x) for x in c), -1, cv2.LINE_AA)
-                if hit:
-                    cv2.circle(out, (int(round(u)), int(round(v))), 4, (255, 255, 255), 1, cv2.LINE_AA)
-        text = f"parallax {'OBSTACLE' if self.obstacle else 'clear'}  {self.count} in path  d={self.baseline_m:.2f} m" + (" (held)" if self.held else "")
-        cv2.putText(out, text, (6, out.shape[0] - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 3, cv2.LINE_AA)
-        cv2.putText(out, text, (6, out.shape[0] - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1, cv2.LINE_AA)
-        return out
+        """BGR copy of ``image`` (RGB) with the measured points in JET on ``0 .. max_depth`` m (blue = near, red
+        = far), ringed white where they are in the path, and the verdict."""
+        from fastobstacle.obstacles.plot import parallax_overlay
+
+        return parallax_overlay(self, image, max_depth=max_depth)
 
 
 def _gray(frame: object, name: str) -> np.ndarray:

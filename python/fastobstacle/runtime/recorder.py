@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 import cv2
 import numpy as np
+from fastobstacle._drawing import caption
 from fastobstacle.obstacles.config import ObstacleConfig
 from fastobstacle.runtime.pipeline.loop import FrameRecord
 
@@ -71,8 +72,7 @@ class FlightRecorder:
             for u, v in par.pixels[par.in_path]:
                 cv2.circle(bgr, (int(round(u)), int(round(v))), 3, (0, 0, 255), -1, cv2.LINE_AA)
         text = f"{'OBSTACLE' if rec.confirmed else 'clear'}  roi {rec.roi_fraction:.2f}  {rec.latency_ms:.0f} ms  {self.state}"
-        cv2.putText(bgr, text, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 3, cv2.LINE_AA)
-        cv2.putText(bgr, text, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 255), 1, cv2.LINE_AA)
+        caption(bgr, text, (6, 18))
         with self._lock:
             if self._writer is None:
                 self._writer = cv2.VideoWriter(str(self.video_path), cv2.VideoWriter_fourcc(*"mp4v"), self.fps, (w, h))

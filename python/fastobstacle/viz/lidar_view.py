@@ -8,34 +8,18 @@ Telea + near-sample filter; ``row`` = the four side by side. Depth is drawn in J
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
 
+from fastobstacle._drawing import WHITE, caption, depth_to_jet
 from fastobstacle.depth.densify import densify, keep_near_samples, nearest_fill, sample_mask_of
 
-WHITE = (255, 255, 255)
-
-
-def depth_jet(depth: np.ndarray, max_depth: float) -> np.ndarray:
-    """BGR JET of metric depth on the fixed scale ``[0, max_depth]``; ``depth ≤ 0`` or non-finite → black."""
-    d = np.asarray(depth, np.float64)
-    with np.errstate(invalid="ignore"):
-        valid = np.isfinite(d) & (d > 0)
-        u8 = np.rint(np.clip(np.where(valid, d, 0) / max_depth, 0, 1) * 255).astype(np.uint8)
-    out = cv2.applyColorMap(u8, cv2.COLORMAP_JET)
-    out[~valid] = 0
-    return out
+__all__ = ["WHITE", "lidar_view", "overlay_samples"]
 
 
 def _caption(img: np.ndarray, text: str) -> np.ndarray:
+    # Top-left, on a dark box (the overlay behind is busy), sized to the panel.
     scale = max(0.4, img.shape[0] / 600)
-    thick = max(1, round(scale * 2))
-    (tw, th), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, thick)
-    # A dark box behind the text (not an outline: Hershey glyph advance grows with thickness, so a thicker
-    # outline drifts away from the text).
-    cv2.rectangle(img, (4, 4), (12 + tw, 12 + th + base), (0, 0, 0), -1)
-    cv2.putText(img, text, (8, 8 + th), cv2.FONT_HERSHEY_SIMPLEX, scale, WHITE, thick, cv2.LINE_AA)
-    return img
+    return caption(img, text, scale=scale, thickness=max(1, round(scale * 2)), box=True)
 
 
 def overlay_samples(image: np.ndarray, sparse: np.ndarray, max_depth: float, *, dot: int = 1) -> np.ndarray:
@@ -44,7 +28,7 @@ def overlay_samples(image: np.ndarray, sparse: np.ndarray, max_depth: float, *, 
     # Grow every sample to a small square: nearest-sample fill cut back to `dot` pixels, so where squares
     # overlap the sample closest in the image colours the pixel and real samples keep their own colour.
     grown = keep_near_samples(nearest_fill(sparse, mask), mask, dot, shape="square", fill=0.0) if dot else sparse
-    colours = depth_jet(grown, max_depth)
+    colours = depth_to_jet(grown, range=(0.0, max_depth))
     out = (image.astype(np.float32) * 0.55).astype(np.uint8)
     on = grown > 0
     out[on] = colours[on]
@@ -67,7 +51,7 @@ def lidar_view(image: np.ndarray, sparse: np.ndarray, *, max_depth: float = 80.0
          densify(sparse, "telea_filtered", telea_radius, filter_radius=filter_radius, filter_shape=filter_shape)),
     ]
     for name, d in variants:
-        panels.append(_caption(depth_jet(d, max_depth), f"{name}  (0-{max_depth:g} m)"))
+        panels.append(_caption(depth_to_jet(d, range=(0.0, max_depth)), f"{name}  (0-{max_depth:g} m)"))
     if layout == "row":
         return np.hstack(panels)
     return np.vstack([np.hstack(panels[:2]), np.hstack(panels[2:])])
