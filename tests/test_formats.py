@@ -196,7 +196,7 @@ def test_airsim_camera_pose_and_sensor_frame(tmp_path):
     # The chain is compose(T_OPTICAL_FROM_NED, cam⁻¹, lidar) exactly.
     np.testing.assert_array_equal(
         lb.T_cam_from_points(cam_pose),
-        fo.compose(T_OPTICAL_FROM_NED, fo.invert(cam_pose.matrix()), lb.pose.matrix()))
+        fo.compose(T_OPTICAL_FROM_NED, fo.invert_rigid(cam_pose.matrix()), lb.pose.matrix()))
     # The response object itself (msgpack-decoded attributes) works the same.
     obj = SimpleNamespace(point_cloud=[10.0, 0.0, 0.0], time_stamp=5,
                           pose=SimpleNamespace(position=SimpleNamespace(x_val=1.0, y_val=2.0, z_val=-3.0),

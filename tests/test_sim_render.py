@@ -13,7 +13,7 @@ import pytest
 
 pytest.importorskip("mujoco")
 
-from fastobstacle import InvalidInputError, sim  # noqa: E402
+from fastobstacle import InvalidInputError, invert_rigid, sim  # noqa: E402
 from fastobstacle.sim import textures  # noqa: E402
 from fastobstacle.sim.world import GLASS_GROUP  # noqa: E402
 
@@ -122,7 +122,7 @@ def test_poses_agree_with_mujoco_and_chain():
         p = w.poses()
         np.testing.assert_allclose(p.T_world_from_camera, w.camera_pose_from_mujoco(), atol=1e-9)
         np.testing.assert_allclose(p.T_camera_from_world @ p.T_world_from_camera, np.eye(4), atol=1e-12)
-        np.testing.assert_allclose(p.T_camera_from_lidar, sim.invert(p.T_world_from_camera) @ p.T_world_from_lidar, atol=1e-12)
+        np.testing.assert_allclose(p.T_camera_from_lidar, invert_rigid(p.T_world_from_camera) @ p.T_world_from_lidar, atol=1e-12)
         # The optical axis (camera z) is the body's forward axis (x).
         np.testing.assert_allclose(p.T_world_from_camera[:3, 2], p.T_world_from_body[:3, 0], atol=1e-12)
 

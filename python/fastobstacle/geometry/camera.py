@@ -1,4 +1,4 @@
-"""Pinhole cameras and 4×4 homogeneous transforms (SPEC §5).
+"""Pinhole cameras (SPEC §5); the 4×4 transforms they are used with are in :mod:`.transforms`.
 
 Conventions used throughout fastobstacle:
 
@@ -19,6 +19,8 @@ import numpy as np
 
 from fastobstacle._validate import as_int, as_number
 from fastobstacle._core import InvalidInputError
+# The transform helpers live in .transforms; imported here too, where they were first defined.
+from fastobstacle.geometry.transforms import as_transform, compose, homogeneous, invert  # noqa: F401
 
 
 #: The Tello camera's horizontal field of view, degrees (SPEC §1 / §4): the default of every Tello camera here.
@@ -110,56 +112,3 @@ def kitti_P_offset(P: object) -> np.ndarray:
     T = np.eye(4)
     T[:3, 3] = t
     return T
-
-
-def as_transform(value: object, name: str, *, shape: tuple[int, int] = (4, 4)) -> np.ndarray:
-    """``value`` as a finite float64 matrix of ``shape``, or a clear error."""
-    try:
-        M = np.asarray(value)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(f"{name}: expected a {shape[0]}×{shape[1]} matrix ({exc})") from None
-    if M.dtype == object or not (np.issubdtype(M.dtype, np.floating) or np.issubdtype(M.dtype, np.integer)):
-        raise TypeError(f"{name}: expected a numeric {shape[0]}×{shape[1]} matrix, got dtype {M.dtype}")
-    if M.shape != shape:
-        raise InvalidInputError(f"{name}: expected shape {shape}, got {M.shape}")
-    M = np.ascontiguousarray(M, dtype=np.float64)
-    if not np.isfinite(M).all():
-        raise InvalidInputError(f"{name}: contains NaN or inf")
-    return M
-
-
-def homogeneous(R: object, t: object) -> np.ndarray:
-    """The 4×4 transform ``[[R, t], [0, 1]]`` from a 3×3 matrix and a 3-vector."""
-    Rm = as_transform(R, "R", shape=(3, 3))
-    tv = np.asarray(t, dtype=np.float64).reshape(-1)
-    if tv.shape != (3,):
-        raise InvalidInputError(f"t: expected 3 values, got {tv.size}")
-    T = np.eye(4)
-    T[:3, :3] = Rm
-    T[:3, 3] = tv
-    return T
-
-
-def compose(*transforms: object) -> np.ndarray:
-    """The product ``T₁ · T₂ · … · Tₙ`` of 4×4 transforms (float64), the rightmost applied first:
-    ``compose(T_cam_from_body, T_body_from_start, T_start_from_target)`` is SPEC §5's chain. With no
-    argument, the identity."""
-    out = np.eye(4)
-    for i, T in enumerate(transforms):
-        out = out @ as_transform(T, f"transforms[{i}]")
-    return out
-
-
-def invert(T: object) -> np.ndarray:
-    """The inverse of a rigid or affine 4×4 transform (last row ``[0, 0, 0, 1]``)."""
-    M = as_transform(T, "T")
-    if not np.array_equal(M[3], [0.0, 0.0, 0.0, 1.0]):
-        raise InvalidInputError(f"T: last row must be [0, 0, 0, 1], got {M[3].tolist()}")
-    R = M[:3, :3]
-    if abs(np.linalg.det(R)) <= 1e-12 * float(np.abs(R).max()) ** 3:
-        raise InvalidInputError("T: is singular")
-    Ri = np.linalg.inv(R)
-    out = np.eye(4)
-    out[:3, :3] = Ri
-    out[:3, 3] = -Ri @ M[:3, 3]
-    return out

@@ -14,7 +14,8 @@ import numpy as np
 from fastobstacle import _core
 from fastobstacle._validate import as_number
 from fastobstacle._core import InvalidInputError
-from fastobstacle.geometry.camera import Pinhole, as_transform
+from fastobstacle.geometry.camera import Pinhole
+from fastobstacle.geometry.transforms import as_transform
 
 Rounding = Literal["nearest", "floor", "kitti"]
 ROUNDINGS: tuple[str, ...] = ("nearest", "floor", "kitti")

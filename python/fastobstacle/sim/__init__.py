@@ -21,7 +21,7 @@ installed) before it imports ``mujoco``, unless you set ``MUJOCO_GL`` yourself. 
 from fastobstacle.sim import _gl  # noqa: F401  (must run before anything imports mujoco)
 from fastobstacle.sim.datasets import CATEGORIES, Flight, Trajectory, depth_to_png, fly, make_flight, sparse_depth, write_approach_set, write_depth_set, write_drone_set, write_flights
 from fastobstacle.sim.generate import mover, random_free_pose, random_lights, random_obstacles, random_partition, random_room, random_scene  # noqa: E402
-from fastobstacle.sim.geometry import TELLO_HFOV_DEG, CameraConfig, invert, rpy_matrix, transform  # noqa: E402
+from fastobstacle.sim.geometry import TELLO_HFOV_DEG, CameraConfig, rpy_matrix  # noqa: E402
 from fastobstacle.sim.labels import CorridorLabel, TargetLabel, box_corners, corridor, target_box  # noqa: E402
 from fastobstacle.sim.lidar import Lidar, LidarConfig, LidarScan  # noqa: E402
 from fastobstacle.sim.scene import TARGET_BOX, Light, Obstacle, Opening, Part, Path, Room, Scene, box, build_mjcf, chair, field_test_box, pillar, quadrotor, shelf, table, tall_object, valley, wall
@@ -32,8 +32,8 @@ __all__ = [
     "Flight", "Frame", "Lidar",
     "LidarConfig", "LidarScan", "Light", "Obstacle", "Opening", "Part", "Path", "Poses", "Room", "Scene",
     "TargetLabel", "Trajectory", "World", "box", "box_corners", "build_mjcf", "chair", "corridor", "depth_to_png",
-    "field_test_box", "fly", "invert", "make_flight", "mover", "pillar", "quadrotor", "random_free_pose",
+    "field_test_box", "fly", "make_flight", "mover", "pillar", "quadrotor", "random_free_pose",
     "random_lights", "random_obstacles", "random_partition", "random_room", "random_scene", "rpy_matrix", "shelf",
-    "sparse_depth", "table", "tall_object", "target_box", "transform", "valley", "wall", "write_approach_set", "write_depth_set",
+    "sparse_depth", "table", "tall_object", "target_box", "valley", "wall", "write_approach_set", "write_depth_set",
     "write_drone_set", "write_flights",
 ]

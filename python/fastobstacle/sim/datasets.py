@@ -29,7 +29,8 @@ import numpy as np
 from fastobstacle._core import InvalidInputError
 from fastobstacle.geometry.projection import project_points
 from fastobstacle.sim.generate import as_rng, footprint_discs, mover, random_free_pose, random_lights, random_obstacles, random_room, random_scene
-from fastobstacle.sim.geometry import CameraConfig, apply
+from fastobstacle.geometry.transforms import transform_points
+from fastobstacle.sim.geometry import CameraConfig
 from fastobstacle.sim.labels import corridor, target_box
 from fastobstacle.sim.lidar import Lidar, LidarConfig
 from fastobstacle.sim.scene import Obstacle, Opening, Room, Scene, field_test_box, quadrotor, table, tall_object, valley, wall
@@ -487,7 +488,7 @@ def _place_target(rng: np.random.Generator, room: Room, cam_T: np.ndarray, camer
         r = rng.uniform(*distance)
         ray = np.array([(u - cx) / fx, (v - cy) / fy, 1.0])
         p_cam = ray / np.linalg.norm(ray) * r
-        p = apply(cam_T, p_cam[None])[0]
+        p = transform_points(cam_T, p_cam)
         if room.contains(p, margin=0.55):
             return p, float(rng.uniform(-math.pi, math.pi))
     return None
@@ -541,7 +542,7 @@ def write_drone_set(out: str | Path, *, count: int = 40, seed: int = 0, camera: 
                     cam_T = world.poses().T_world_from_camera
                     placed = _place_target(scene_rng, room, cam_T, camera, distance)
                     if placed is None:  # the room is too small in this direction: hide the target behind the camera
-                        placed = (apply(cam_T, np.array([[0.0, 0.0, -1.0]]))[0], 0.0)
+                        placed = (transform_points(cam_T, np.array([0.0, 0.0, -1.0])), 0.0)
                     world.place("target", placed[0], placed[1])
                     frame = world.render(depth=False, segmentation=True)
                     label = target_box(world, frame)

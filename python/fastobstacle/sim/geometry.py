@@ -1,4 +1,4 @@
-"""Frames, 4×4 transforms and the sim's camera model.
+"""The sim's frames, rotations and camera model (its 4×4 transforms are :mod:`fastobstacle.geometry.transforms`).
 
 Conventions (the same as the rest of fastobstacle, SPEC §5):
 
@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -50,30 +51,6 @@ def rpy_matrix(roll: float = 0.0, pitch: float = 0.0, yaw: float = 0.0) -> np.nd
     """Rotation of a body with the given roll, pitch and yaw (z-y-x order, radians; positive pitch tilts
     the nose down, as in aviation, because the body's y axis points left)."""
     return rot_z(yaw) @ rot_y(pitch) @ rot_x(roll)
-
-
-def transform(R: np.ndarray | None = None, t: object = (0.0, 0.0, 0.0)) -> np.ndarray:
-    """A 4×4 transform from a rotation matrix and a translation."""
-    T = np.eye(4)
-    if R is not None:
-        T[:3, :3] = R
-    T[:3, 3] = np.asarray(t, dtype=np.float64)
-    return T
-
-
-def invert(T: np.ndarray) -> np.ndarray:
-    """The inverse of a rigid transform (rotation transposed), exact for orthonormal rotations."""
-    R = T[:3, :3]
-    out = np.eye(4)
-    out[:3, :3] = R.T
-    out[:3, 3] = -R.T @ T[:3, 3]
-    return out
-
-
-def apply(T: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """``T`` applied to (N, 3) points."""
-    p = np.asarray(points, dtype=np.float64)
-    return p @ T[:3, :3].T + T[:3, 3]
 
 
 def quat_from_matrix(R: np.ndarray) -> np.ndarray:
@@ -118,13 +95,21 @@ class CameraConfig:
         for name in ("fx", "fy", "cx", "cy"):
             v = getattr(self, name)
             if v is not None:
-                v = as_number(v, f"camera.{name}")
-                if not math.isfinite(v) or (name in ("fx", "fy") and v <= 0):
-                    raise InvalidInputError(f"camera.{name}: must be finite{' and > 0' if name in ('fx', 'fy') else ''}, got {v}")
-                object.__setattr__(self, name, v)
+                object.__setattr__(self, name, as_number(v, f"camera.{name}"))
         zn, zf = as_number(self.znear, "camera.znear"), as_number(self.zfar, "camera.zfar")
         if not (0.0 < zn < zf and math.isfinite(zf)):
             raise InvalidInputError(f"camera.znear/zfar: need 0 < znear < zfar < inf, got {zn}, {zf}")
+        self._pinhole  # noqa: B018  (builds and so checks the intrinsics now)
+
+    @cached_property
+    def _pinhole(self) -> Pinhole:
+        # The intrinsics are a geometry.Pinhole's (which checks them): from_fov's, with any given value instead.
+        base = Pinhole.from_fov(self.hfov_deg, self.width, self.height)
+        fx = base.fx if self.fx is None else self.fx
+        fy = fx if self.fy is None else self.fy
+        cx = base.cx if self.cx is None else self.cx
+        cy = base.cy if self.cy is None else self.cy
+        return Pinhole(fx, fy, cx, cy, self.width, self.height)
 
     @classmethod
     def from_intrinsics(cls, fx: float, fy: float, cx: float, cy: float, width: int, height: int,
@@ -134,17 +119,12 @@ class CameraConfig:
     @property
     def intrinsics(self) -> tuple[float, float, float, float]:
         """``(fx, fy, cx, cy)`` in pixels."""
-        f = (self.width / 2.0) / math.tan(math.radians(self.hfov_deg) / 2.0)
-        fx = f if self.fx is None else self.fx
-        fy = fx if self.fy is None else self.fy
-        cx = self.width / 2.0 if self.cx is None else self.cx
-        cy = self.height / 2.0 if self.cy is None else self.cy
-        return fx, fy, cx, cy
+        p = self._pinhole
+        return p.fx, p.fy, p.cx, p.cy
 
     @property
     def K(self) -> np.ndarray:
-        fx, fy, cx, cy = self.intrinsics
-        return np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
+        return self._pinhole.K
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -188,8 +168,7 @@ class CameraConfig:
     def pinhole(self) -> Pinhole:
         """The same camera as a :class:`fastobstacle.Pinhole` (for :func:`fastobstacle.project_points`, with
         ``rounding="floor"``: this module's pixel convention)."""
-        fx, fy, cx, cy = self.intrinsics
-        return Pinhole(fx, fy, cx, cy, self.width, self.height)
+        return self._pinhole
 
     @classmethod
     def from_pinhole(cls, camera: Pinhole, **kw: float) -> CameraConfig:

@@ -19,7 +19,8 @@ from fastobstacle.sim import _gl  # noqa: F401
 import mujoco  # noqa: E402
 
 from fastobstacle._core import InvalidInputError  # noqa: E402
-from fastobstacle.sim.geometry import apply, rot_z  # noqa: E402
+from fastobstacle.geometry.transforms import transform_points  # noqa: E402
+from fastobstacle.sim.geometry import rot_z  # noqa: E402
 from fastobstacle.sim.scene import TARGET_BOX  # noqa: E402
 from fastobstacle.sim.world import Frame, World  # noqa: E402
 
@@ -66,7 +67,7 @@ def target_box(world: World, frame: Frame, name: str = "target", *, size: tuple[
         raise InvalidInputError(f"name: no obstacle {name!r} in this world")
     cam = world.camera
     T_cam_from_target = frame.poses.T_camera_from_world @ world.body_pose(name)
-    corners = apply(T_cam_from_target, box_corners(size))
+    corners = transform_points(T_cam_from_target, box_corners(size))
     distance = float(np.linalg.norm(T_cam_from_target[:3, 3]))
     pixels = 0
     if frame.geom is not None:

@@ -18,7 +18,8 @@ from fastobstacle.sim import _gl  # noqa: F401  (chooses MUJOCO_GL before mujoco
 import mujoco  # noqa: E402
 
 from fastobstacle._core import InvalidInputError  # noqa: E402
-from fastobstacle.sim.geometry import R_BODY_FROM_OPTICAL, T_MJCAM_FROM_OPTICAL, CameraConfig, invert, quat_from_matrix, rpy_matrix, transform
+from fastobstacle.geometry.transforms import homogeneous, invert_rigid
+from fastobstacle.sim.geometry import R_BODY_FROM_OPTICAL, T_MJCAM_FROM_OPTICAL, CameraConfig, quat_from_matrix, rpy_matrix
 from fastobstacle.sim.scene import NON_OBSTACLES, GeomRecord, Scene, build_mjcf  # noqa: E402
 
 log = logging.getLogger("fastobstacle.sim")
@@ -49,11 +50,11 @@ class Poses:
 
     @property
     def T_camera_from_world(self) -> np.ndarray:
-        return invert(self.T_world_from_camera)
+        return invert_rigid(self.T_world_from_camera)
 
     @property
     def T_camera_from_lidar(self) -> np.ndarray:
-        return invert(self.T_body_from_camera) @ self.T_body_from_lidar
+        return invert_rigid(self.T_body_from_camera) @ self.T_body_from_lidar
 
     def to_dict(self) -> dict[str, list]:
         names = ("T_world_from_body", "T_body_from_camera", "T_body_from_lidar", "T_world_from_camera",
@@ -194,8 +195,8 @@ class World:
                 bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, ob.name)
                 self._mocap[ob.name] = (int(m.body_mocapid[bid]), ob.path)
         self._ego_mocap = int(m.body_mocapid[self.ego_body])
-        self.T_body_from_camera = transform(R_BODY_FROM_OPTICAL, camera_offset)
-        self.T_body_from_lidar = transform(None, lidar_offset)
+        self.T_body_from_camera = homogeneous(R_BODY_FROM_OPTICAL, camera_offset)
+        self.T_body_from_lidar = homogeneous(np.eye(3), lidar_offset)
         self._renderer: _Renderer | None = None
         mujoco.mj_forward(m, self.data)
 
@@ -220,7 +221,7 @@ class World:
 
     def set_ego(self, position: object, yaw: float = 0.0, pitch: float = 0.0, roll: float = 0.0) -> None:
         """Places the ego drone (radians; body x forward, y left, z up)."""
-        self.set_ego_pose(transform(rpy_matrix(roll, pitch, yaw), np.asarray(position, dtype=np.float64)))
+        self.set_ego_pose(homogeneous(rpy_matrix(roll, pitch, yaw), np.asarray(position, dtype=np.float64)))
 
     def set_ego_pose(self, T_world_from_body: np.ndarray) -> None:
         T = np.asarray(T_world_from_body, dtype=np.float64)
@@ -240,14 +241,14 @@ class World:
         bid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name)
         if bid < 0:
             raise KeyError(name)
-        return transform(self.data.xmat[bid].reshape(3, 3), self.data.xpos[bid])
+        return homogeneous(self.data.xmat[bid].reshape(3, 3), self.data.xpos[bid])
 
     def poses(self) -> Poses:
         return Poses(self.body_pose("ego"), self.T_body_from_camera.copy(), self.T_body_from_lidar.copy())
 
     def camera_pose_from_mujoco(self) -> np.ndarray:
         """``T_world_from_camera`` (optical frame) as MuJoCo computed it, to check :meth:`poses` against."""
-        T = transform(self.data.cam_xmat[0].reshape(3, 3), self.data.cam_xpos[0])
+        T = homogeneous(self.data.cam_xmat[0].reshape(3, 3), self.data.cam_xpos[0])
         return T @ T_MJCAM_FROM_OPTICAL
 
     def is_obstacle_geom(self, gid: int) -> bool:

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fastobstacle._core import InvalidInputError
-from fastobstacle.geometry.camera import compose, homogeneous, invert
+from fastobstacle.geometry.transforms import compose, homogeneous, invert_rigid
 
 T_OPTICAL_FROM_NED = np.array(
     [[0.0, 1.0, 0.0, 0.0],   # x_cv = y (right)
@@ -130,7 +130,7 @@ class AirSimLidar:
         ``T_OPTICAL_FROM_NED · camera_pose⁻¹ · T_world_from_points``."""
         if not isinstance(camera_pose, Pose):
             raise TypeError(f"camera_pose: expected a fastobstacle.formats.Pose, got {type(camera_pose).__name__}")
-        return compose(T_OPTICAL_FROM_NED, invert(camera_pose.matrix()), self.T_world_from_points())
+        return compose(T_OPTICAL_FROM_NED, invert_rigid(camera_pose.matrix()), self.T_world_from_points())
 
 
 def read_airsim_lidar(path: str | os.PathLike, *, data_frame: str | None = None) -> AirSimLidar:

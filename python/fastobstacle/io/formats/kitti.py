@@ -25,7 +25,8 @@ import cv2
 import numpy as np
 
 from fastobstacle._core import InvalidInputError
-from fastobstacle.geometry.camera import Pinhole, compose, kitti_P_offset
+from fastobstacle.geometry.camera import Pinhole, kitti_P_offset
+from fastobstacle.geometry.transforms import compose
 
 PathLike = str | os.PathLike
 
