@@ -11,7 +11,7 @@ camera's field of view land in the image). Cameras: KITTI's camera 2 (1242×375,
   ``fastobstacle.project_points`` equals bit for bit — the issue's target is ≥ 3× this;
 - "NumPy argsort + assign": the quickest NumPy formulation I know (matmul transform, sort far→near,
   fancy-index assignment so the nearest write lands last);
-- with ``return_index``: the reference with its winner-index bookkeeping.
+- ``project_points_full`` (winner index and counts): the reference with its winner-index bookkeeping.
 
 Also the near-sample filter against ``scipy.ndimage.binary_dilation`` and the nearest fill against
 ``scipy.ndimage.distance_transform_edt`` (``--no-filters`` skips them). Every timing is a median after a
@@ -123,7 +123,7 @@ def main(argv=None) -> int:
             pts = scan(n, seed=n)
             out = np.empty(cam.shape, np.float32)
             fast = fo.project_points(pts, T, cam)
-            res = fo.project_points(pts, T, cam, return_index=True)
+            res = fo.project_points_full(pts, T, cam)
             ref_d, ref_i = numpy_ref(pts, T, cam)
             # Equal before timed: depth bit for bit, winners index for index.
             assert np.array_equal(fast, ref_d) and np.array_equal(res.index, ref_i)
@@ -136,8 +136,8 @@ def main(argv=None) -> int:
             row("project_points, out= reused", inp, "NumPy np.minimum.at", t_ref, t_ours)
             row("project_points, new array", inp, "NumPy np.minimum.at", t_ref, t_new)
             row("project_points, new array", inp, "NumPy argsort + assign", median_ms(lambda: numpy_fast(pts, T, cam), reps_slow), t_new)
-            t_idx = median_ms(lambda: fo.project_points(pts, T, cam, return_index=True), reps_fast, 0.2)
-            row("project_points, return_index", inp, "NumPy np.minimum.at + index", median_ms(lambda: numpy_ref(pts, T, cam), reps_slow), t_idx)
+            t_idx = median_ms(lambda: fo.project_points_full(pts, T, cam), reps_fast, 0.2)
+            row("project_points_full", inp, "NumPy np.minimum.at + index", median_ms(lambda: numpy_ref(pts, T, cam), reps_slow), t_idx)
 
     if not args.no_filters:
         from scipy import ndimage

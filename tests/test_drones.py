@@ -99,7 +99,7 @@ def test_sample_frames_reproject_to_one_point_per_pixel(sample):
     assert len(sample.names) == len(sample.rgb) == len(sample.points) == len(sample.boxes) == len(sample.distance)
     for rgb, pts in zip(sample.rgb, sample.points):
         assert rgb.shape == (cam.height, cam.width, 3) and rgb.dtype == np.uint8
-        proj = fo.project_points(pts, sample.T_cam_from_lidar, cam, rounding="floor", return_index=True)
+        proj = fo.project_points_full(pts, sample.T_cam_from_lidar, cam, rounding="floor")
         assert proj.n_pixels == len(pts) > 1000
     assert sum(len(b) for b in sample.boxes) >= 4  # most frames show the target
 

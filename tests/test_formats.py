@@ -99,7 +99,7 @@ def test_kitti_chain_is_P2_R0_Tr(tmp_path):
     np.testing.assert_allclose(u_ours, uvw[0, front] / uvw[2, front], rtol=0, atol=1e-8)
     np.testing.assert_allclose(v_ours, uvw[1, front] / uvw[2, front], rtol=0, atol=1e-8)
     for rounding in ("nearest", "kitti"):
-        res = fo.project_points(f.points, f.T_cam_from_velo, f.camera, rounding=rounding, return_index=True)
+        res = fo.project_points_full(f.points, f.T_cam_from_velo, f.camera, rounding=rounding)
         ref_d, ref_i = fo.project_points_numpy(f.points, f.T_cam_from_velo, f.camera, rounding=rounding)
         np.testing.assert_array_equal(res.depth, ref_d)
         np.testing.assert_array_equal(res.index, ref_i)
@@ -173,7 +173,7 @@ def test_airsim_ned_to_optical(tmp_path):
     np.testing.assert_array_equal(T, T_OPTICAL_FROM_NED)
     np.testing.assert_allclose(T @ [10, 2, -1, 1], [2, -1, 10, 1])
     cam = fo.Pinhole.from_fov(90.0, 64, 48)       # f = 32
-    res = fo.project_points(lidar.points, T, cam, return_index=True)
+    res = fo.project_points_full(lidar.points, T, cam)
     # u = 32·2/10 + 32 = 38.4 → 38; v = 32·(−1)/10 + 24 = 20.8 → 21; the 5 m point sits on the axis (32, 24).
     assert res.index[21, 38] == 0 and res.depth[21, 38] == 10.0
     assert res.index[24, 32] == 1 and res.depth[24, 32] == 5.0

@@ -115,7 +115,7 @@ def test_equals_numpy_reference_on_adversarial_clouds(rounding):
     for seed in range(220):
         pts, T, cam, md = _adversarial_case(seed)
         ref_d, ref_i, ref_counts = _reference(pts, T, cam, rounding, md)
-        res = fo.project_points(pts, T, cam, rounding=rounding, min_depth=md, return_index=True)
+        res = fo.project_points_full(pts, T, cam, rounding=rounding, min_depth=md)
         np.testing.assert_array_equal(res.depth, ref_d, err_msg=f"seed {seed}")
         np.testing.assert_array_equal(res.index, ref_i, err_msg=f"seed {seed}")
         assert {k: getattr(res, k) for k in ref_counts} == ref_counts, f"seed {seed}"
@@ -139,7 +139,7 @@ def test_large_real_sized_cloud_matches():
     T = np.array([[0, -1, 0, 0.06], [0, 0, -1, -0.08], [1, 0, 0, -0.27], [0, 0, 0, 1.0]])
     for r in ROUNDINGS:
         d, i, _ = _reference(pts, T, cam, r)
-        res = fo.project_points(pts, T, cam, rounding=r, return_index=True)
+        res = fo.project_points_full(pts, T, cam, rounding=r)
         np.testing.assert_array_equal(res.depth, d)
         np.testing.assert_array_equal(res.index, i)
         assert res.n_pixels > 10_000
@@ -168,7 +168,7 @@ def test_nearest_wins_ties_lowest_index_and_drops():
     cam = fo.Pinhole(10.0, 10.0, 2.0, 2.0, 4, 4)
     pts = np.array([[0, 0, 5.0], [0, 0, 3.0], [0, 0, 3.0], [np.nan, 0, 1.0], [0, 0, -1.0], [0, 0, 1.0],
                     [50.0, 0, 2.0]])
-    res = fo.project_points(pts, np.eye(4), cam, min_depth=1.0, return_index=True)
+    res = fo.project_points_full(pts, np.eye(4), cam, min_depth=1.0)
     assert res.depth[2, 2] == 3.0 and res.index[2, 2] == 1
     assert (res.depth > 0).sum() == 1 and (res.index >= 0).sum() == 1
     assert (res.n_points, res.n_nonfinite, res.n_behind, res.n_outside, res.n_in_image, res.n_pixels) == (7, 1, 2, 1, 3, 1)
@@ -288,14 +288,31 @@ def test_out_with_index_and_threads():
     cam = fo.Pinhole(30.0, 30.0, 20.0, 15.0, 40, 30)
     clouds = [np.c_[rng.normal(size=(3000, 2)) * 2, rng.uniform(0.5, 9, 3000)] for _ in range(16)]
     out = np.full(cam.shape, 3.0, np.float32)
-    res = fo.project_points(clouds[0], np.eye(4), cam, out=out, return_index=True)
+    res = fo.project_points_full(clouds[0], np.eye(4), cam, out=out)
     assert res.depth is out
     want = [_reference(c, np.eye(4), cam, "nearest") for c in clouds]
     np.testing.assert_array_equal(out, want[0][0])
     np.testing.assert_array_equal(res.index, want[0][1])
     # Each thread has its own scratch; concurrent calls (GIL released) give the serial results.
     with ThreadPoolExecutor(4) as ex:
-        got = list(ex.map(lambda c: fo.project_points(c, np.eye(4), cam, return_index=True), clouds * 4))
+        got = list(ex.map(lambda c: fo.project_points_full(c, np.eye(4), cam), clouds * 4))
     for g, w in zip(got, want * 4):
         np.testing.assert_array_equal(g.depth, w[0])
         np.testing.assert_array_equal(g.index, w[1])
+
+
+def test_one_return_type_per_function():
+    rng = np.random.default_rng(12)
+    cam = fo.Pinhole(30.0, 30.0, 20.0, 15.0, 40, 30)
+    pts = np.c_[rng.normal(size=(500, 2)), rng.uniform(0.5, 9, 500)]
+    depth = fo.project_points(pts, np.eye(4), cam)
+    assert type(depth) is np.ndarray and depth.dtype == np.float32 and depth.shape == cam.shape
+    full = fo.project_points_full(pts, np.eye(4), cam)
+    assert isinstance(full, fo.Projection) and full.n_points == 500
+    np.testing.assert_array_equal(full.depth, depth)
+    assert fo.project_points_full is fo.geometry.project_points_full
+    # The old flag is gone rather than silently changing the return type.
+    with pytest.raises(TypeError, match="return_index"):
+        fo.project_points(pts, np.eye(4), cam, return_index=True)  # type: ignore[call-arg]
+    with pytest.raises(TypeError, match="return_index"):
+        fo.project_points_full(pts, np.eye(4), cam, return_index=False)  # type: ignore[call-arg]

@@ -151,8 +151,7 @@ def test_lidar_points_land_on_the_pixels_that_show_what_they_hit():
         w.set_ego(pos, yaw=yaw)
         frame = w.render(depth=False, segmentation=True)
         scan = sim.Lidar(w, sim.LidarConfig.preset("32x1024")).scan()
-    proj = fo.project_points(scan.points, scan.poses.T_camera_from_lidar, cam.pinhole(), rounding="floor",
-                             return_index=True)
+    proj = fo.project_points_full(scan.points, scan.poses.T_camera_from_lidar, cam.pinhole(), rounding="floor")
     rows, cols = np.nonzero(proj.index >= 0)
     assert len(rows) > 500
     same = frame.geom[rows, cols] == scan.geom[proj.index[rows, cols]]

@@ -73,6 +73,7 @@ _EXPORTS = {
     "kitti_P_offset": "fastobstacle.geometry.camera",
     "Projection": "fastobstacle.geometry.projection",
     "project_points": "fastobstacle.geometry.projection",
+    "project_points_full": "fastobstacle.geometry.projection",
     "project_points_numpy": "fastobstacle.geometry.projection",
     # obstacles
     "ObstacleConfig": "fastobstacle.obstacles.config",

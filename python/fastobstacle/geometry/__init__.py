@@ -24,6 +24,7 @@ _EXPORTS = {
     "projection": ".projection",
     "Projection": ".projection",
     "project_points": ".projection",
+    "project_points_full": ".projection",
     "project_points_numpy": ".projection",
 }
 

@@ -1,7 +1,9 @@
 """LiDAR points → sparse depth image (SPEC §5): a z-buffered pinhole projection in Rust.
 
-``project_points`` is the fast path; ``project_points_numpy`` is the plain-NumPy reference it equals bit for
-bit (same float64 arithmetic, ``np.minimum.at`` as the z-buffer), kept public for checks and benchmarks.
+``project_points`` is the fast path and returns the depth image; ``project_points_full`` is the same call that
+also returns which point won each pixel and the counts (a :class:`Projection`). ``project_points_numpy`` is the
+plain-NumPy reference both equal bit for bit (same float64 arithmetic, ``np.minimum.at`` as the z-buffer), kept
+public for checks and benchmarks.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ ROUNDINGS: tuple[str, ...] = ("nearest", "floor", "kitti")
 
 @dataclass(frozen=True)
 class Projection:
-    """The full result of :func:`project_points` with ``return_index=True``.
+    """The full result of a projection, from :func:`project_points_full`.
 
     Attributes:
         depth: float32 (H, W), camera-frame Z of the nearest point per pixel, 0 where no point landed.
@@ -102,8 +104,7 @@ def project_points(
     rounding: Rounding = "nearest",
     min_depth: float = 0.0,
     out: np.ndarray | None = None,
-    return_index: bool = False,
-) -> np.ndarray | Projection:
+) -> np.ndarray:
     """Projects a point cloud into a sparse depth image; the nearest point wins each pixel.
 
     Each point ``x`` becomes ``(X, Y, Z) = T_cam_from_points · [x, 1]`` in the camera's optical frame and lands
@@ -129,15 +130,37 @@ def project_points(
               MATLAB-derived convention as its Python ports (e.g. depth-map generation for KITTI) write it.
         min_depth: points with ``Z ≤ min_depth`` (metres, ≥ 0) are dropped.
         out: optional float32 C-contiguous (H, W) array to write the depth into (reused, returned).
-        return_index: if true, return a :class:`Projection` with the per-pixel winning index and the counts.
 
     Returns:
-        float32 (H, W) depth (0 = no sample), or a :class:`Projection`.
+        float32 (H, W) depth, 0 = no sample. For the winning point of each pixel and the counts of dropped
+        points, call :func:`project_points_full` (same arguments).
 
     The GIL is released while the kernel runs. Each calling thread keeps a scratch buffer (about 16 bytes per
     point and 8 per pixel of the largest cloud and camera it has seen), so a stream of frames allocates
     nothing after the first; pass ``out=`` to reuse the output too.
     """
+    depth, _, _ = _project(points, T_cam_from_points, camera, rounding, min_depth, out, False)
+    return depth
+
+
+def project_points_full(
+    points: np.ndarray,
+    T_cam_from_points: np.ndarray,
+    camera: Pinhole,
+    *,
+    rounding: Rounding = "nearest",
+    min_depth: float = 0.0,
+    out: np.ndarray | None = None,
+) -> Projection:
+    """:func:`project_points` that also returns, per pixel, the row of ``points`` that won it (``-1`` where
+    none) and the counts of points dropped and kept, as a :class:`Projection`. Same arguments, same depth
+    (written into ``out`` when given)."""
+    depth, index, stats = _project(points, T_cam_from_points, camera, rounding, min_depth, out, True)
+    return Projection(depth=depth, index=index, **stats)
+
+
+def _project(points: object, T_cam_from_points: object, camera: object, rounding: object, min_depth: object,
+             out: np.ndarray | None, with_index: bool) -> tuple[np.ndarray, np.ndarray | None, dict[str, int]]:
     pts = _points(points)
     T = as_transform(T_cam_from_points, "T_cam_from_points")
     _check_transform(T)
@@ -153,10 +176,7 @@ def project_points(
             raise InvalidInputError(f"out: expected shape {cam.shape}, got {out.shape}")
         if not out.flags.c_contiguous or not out.flags.writeable:
             raise InvalidInputError("out: must be C-contiguous and writeable")
-    depth, index, stats = _core.project_points(pts, T, cam.as_tuple(), r, md, out, bool(return_index))
-    if not return_index:
-        return depth
-    return Projection(depth=depth, index=index, **stats)
+    return _core.project_points(pts, T, cam.as_tuple(), r, md, out, with_index)
 
 
 def project_points_numpy(
@@ -167,7 +187,8 @@ def project_points_numpy(
     rounding: Rounding = "nearest",
     min_depth: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """The plain-NumPy reference of :func:`project_points`: ``(depth float32, index int64)``.
+    """The plain-NumPy reference of :func:`project_points` and :func:`project_points_full`: ``(depth float32,
+    index int64)``.
 
     Same float64 expressions, written elementwise so that no matrix product reorders the sums, and the
     z-buffer as ``np.minimum.at``. Slow (unbuffered scatter), exact.

@@ -36,7 +36,7 @@ def make_drone_frames(out: str | Path, *, seed: int = 21, count: int = 6) -> Non
     import cv2
 
     from fastobstacle.io.drone_set import load_drone_set
-    from fastobstacle.geometry.projection import project_points
+    from fastobstacle.geometry.projection import project_points_full
     from fastobstacle.sim.datasets import write_drone_set
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -47,7 +47,7 @@ def make_drone_frames(out: str | Path, *, seed: int = 21, count: int = 6) -> Non
     blobs, pts, boxes = [], [], []
     for fr in ds.frames:
         blobs.append(cv2.imencode(".png", np.ascontiguousarray(fr.rgb[..., ::-1]))[1].ravel())
-        proj = project_points(fr.points, ds.T_cam_from_lidar, cam, rounding="floor", return_index=True)
+        proj = project_points_full(fr.points, ds.T_cam_from_lidar, cam, rounding="floor")
         # the points that win a pixel, in scan order: re-projecting them gives the same sparse depth
         pts.append(fr.points[np.sort(proj.index[proj.index >= 0]), :3].astype(np.float32))
         boxes.append(fr.boxes.astype(np.float32))
