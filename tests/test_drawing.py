@@ -146,6 +146,12 @@ def test_no_layer_below_viz_and_eval_imports_them(layer):
     assert not bad, bad
 
 
+def test_drawing_is_domain_agnostic():
+    allowed = {"fastobstacle._core", "fastobstacle.errors"}
+    inside = {m for m in _imports(PACKAGE / "_drawing.py") if m.startswith("fastobstacle")}
+    assert {m.rsplit(".", 1)[0] if m not in allowed else m for m in inside} <= allowed, inside
+
+
 def test_the_layer_check_sees_lazy_and_relative_imports():
     src = "def f():\n    from ..viz import panels\n    import fastobstacle.eval.detect\n"
     got = set(_imports(PACKAGE / "obstacles" / "probe.py", src))
