@@ -65,12 +65,15 @@ _EXPORTS = {
     "TelloLinkError": "fastobstacle.errors",
     # geometry
     "Pinhole": "fastobstacle.geometry.camera",
-    "compose": "fastobstacle.geometry.camera",
-    "homogeneous": "fastobstacle.geometry.camera",
-    "invert": "fastobstacle.geometry.camera",
+    "compose": "fastobstacle.geometry.transforms",
+    "homogeneous": "fastobstacle.geometry.transforms",
+    "invert": "fastobstacle.geometry.transforms",
+    "invert_rigid": "fastobstacle.geometry.transforms",
+    "transform_points": "fastobstacle.geometry.transforms",
     "kitti_P_offset": "fastobstacle.geometry.camera",
     "Projection": "fastobstacle.geometry.projection",
     "project_points": "fastobstacle.geometry.projection",
+    "project_points_full": "fastobstacle.geometry.projection",
     "project_points_numpy": "fastobstacle.geometry.projection",
     # obstacles
     "ObstacleConfig": "fastobstacle.obstacles.config",

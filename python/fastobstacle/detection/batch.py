@@ -10,6 +10,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from fastobstacle._drawing import depth_to_jet
 from fastobstacle._report import json_line
 
 
@@ -33,8 +34,7 @@ def detect_drone_frames(frames: Iterable[tuple[str, np.ndarray, np.ndarray, np.n
                     cv2.rectangle(picture, (x1, y1), (x2, y2), (255, 255, 255), 1, cv2.LINE_AA)
             if kind != "rgb":
                 # the depth channel the detector saw, beside the picture
-                depth = cv2.applyColorMap(dets.image[..., 3], cv2.COLORMAP_JET)
-                depth[dets.image[..., 3] == 0] = 0
+                depth = depth_to_jet(dets.image[..., 3], range=(0, 255))  # code 0 = no depth: black
                 picture = np.concatenate([picture, depth], axis=1)
             path = out / f"{name}.png"
             if not cv2.imwrite(str(path), picture):
