@@ -52,14 +52,25 @@ impl DbscanParams {
     }
 }
 
+/// The largest lattice offset along an axis of `len` cells that can hold a neighbour: `⌊eps / scale⌋ + 1`
+/// (one more than the nominal reach, for the margin below), never more than `len − 1`. The ratio is
+/// clamped in `f64` before the cast: `eps / scale` may be ≥ 2⁶⁴ (eps 1e20, or coord_scale 1e-19 to
+/// cluster by value only), or even +inf, and `as usize` would saturate and the `+ 1` wrap to 0.
+fn max_offset(ratio: f64, len: usize) -> isize {
+    let last = len.saturating_sub(1);
+    // Validation makes eps and the scale finite and > 0, so `ratio` is > 0 or +inf, never NaN.
+    let reach = ratio.floor().min(last as f64) as usize;
+    reach.saturating_add(1).min(last).min(isize::MAX as usize) as isize
+}
+
 /// The window of lattice offsets that may hold neighbours. Offsets are kept when their nominal spatial
 /// distance is within eps plus a relative margin far above rounding error; the exact test decides.
 fn offsets(rows: usize, cols: usize, p: &DbscanParams) -> Vec<(isize, isize)> {
     let eps2 = p.eps * p.eps;
     let slack = eps2 * (1.0 + 1e-9) + 1e-12;
     let (sr, sc) = p.coord_scale;
-    let max_dr = ((p.eps / sr).floor() as usize + 1).min(rows.saturating_sub(1)) as isize;
-    let max_dc = ((p.eps / sc).floor() as usize + 1).min(cols.saturating_sub(1)) as isize;
+    let max_dr = max_offset(p.eps / sr, rows);
+    let max_dc = max_offset(p.eps / sc, cols);
     let mut out = Vec::new();
     for dr in -max_dr..=max_dr {
         let a = dr as f64 * sr;
@@ -330,6 +341,53 @@ mod tests {
         assert!(matches!(dbscan_grid(&g, 4, 2, &DbscanParams::new(1.0, 1), &mut labels), Err(Error::Shape { .. })));
         let nan = [0.0, f32::NAN, 0.0, 0.0];
         assert_eq!(dbscan_grid(&nan, 2, 2, &DbscanParams::new(1.0, 1), &mut labels), Err(Error::NonFinite { name: "grid", index: 1 }));
+    }
+
+    #[test]
+    fn window_reach_is_clamped_not_wrapped() {
+        assert_eq!(max_offset(1e20, 5), 4);
+        assert_eq!(max_offset(f64::INFINITY, 5), 4);
+        assert_eq!(max_offset(f64::MAX, usize::MAX), isize::MAX);
+        assert_eq!(max_offset(2.5, 100), 3);
+        assert_eq!(max_offset(0.1, 100), 1);
+        assert_eq!(max_offset(3.0, 1), 0);
+        assert_eq!(max_offset(3.0, 0), 0);
+    }
+
+    #[test]
+    fn huge_eps_or_tiny_coord_scale_makes_a_constant_grid_one_cluster() {
+        // Review finding 3: eps / coord_scale ≥ 2⁶⁴ used to wrap the window to the centre cell only.
+        let grid = [7u8; 20];
+        for p in [
+            DbscanParams::new(1e20, 2),
+            DbscanParams { coord_scale: (1e-19, 1e-19), ..DbscanParams::new(5.0, 2) },
+            DbscanParams { coord_scale: (1e-300, 1.0), ..DbscanParams::new(1e300, 20) },
+        ] {
+            let mut labels = [9; 20];
+            assert_eq!(dbscan_grid(&grid, 4, 5, &p, &mut labels), Ok(1), "{p:?}");
+            assert!(labels.iter().all(|&l| l == 0), "{p:?}: {labels:?}");
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(200))]
+        #[test]
+        fn equals_brute_force_at_extreme_scales(
+            rows in 1usize..7, cols in 1usize..7,
+            eps in prop::sample::select(vec![1e-3, 0.9, 5.0, 1e6, 1e19, 1e20, 1e100, 1e300]),
+            min_samples in 1usize..10,
+            sr in prop::sample::select(vec![1e-300, 1e-19, 1e-9, 1.0, 3.0, 1e19, 1e300]),
+            sc in prop::sample::select(vec![1e-300, 1e-19, 1e-9, 1.0, 0.7, 1e19, 1e300]),
+            sv in prop::sample::select(vec![0.0, 1e-19, 1.0, 1e19, 1e150]),
+            seed in any::<u64>(),
+        ) {
+            let mut s = seed;
+            let vals: Vec<f64> = (0..rows * cols).map(|_| { s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407); ((s >> 60) as f64) * 0.5 }).collect();
+            let p = DbscanParams { eps, min_samples, coord_scale: (sr, sc), value_scale: sv };
+            let mut labels = vec![0; rows * cols];
+            dbscan_grid(&vals, rows, cols, &p, &mut labels).unwrap();
+            prop_assert_eq!(labels, brute(&vals, rows, cols, &p));
+        }
     }
 
     proptest! {
