@@ -196,21 +196,32 @@ impl ExactQueue {
         self.order.clear();
     }
 
+    /// Queues `cell` with arrival time `t`.
+    ///
+    /// Panics, in release builds too, if `t` is negative or NaN (its bits would not sort as numbers) or
+    /// lands a full ring ahead of the bucket being drained (it would share a slot with an earlier bucket
+    /// and leave out of order). The argument above rules both out; the checks are real `assert!`s rather
+    /// than `debug_assert!`s so that a change in the solver cannot silently break the bit-exact order: the
+    /// binding's `catch_unwind` turns the panic into `fastobstacle.InternalError`. Two compares per push.
     #[inline(always)]
     fn push(&mut self, cell: usize, t: f32) {
-        debug_assert!(t >= 0.0 && t.is_sign_positive());
+        assert!(t >= 0.0 && t.is_sign_positive(), "ExactQueue::push: arrival time {t} is negative or NaN");
+        let b = (t * (1.0 / BUCKET_WIDTH)) as usize;
+        assert!(
+            b < self.next + N_BUCKETS - 1,
+            "ExactQueue::push: arrival time {t} (bucket {b}) is too far ahead of bucket {}; the queue order would be wrong",
+            self.next.saturating_sub(1)
+        );
         let counter = self.order.len() as u64;
         self.order.push(cell as u32);
         let key = (u64::from(t.to_bits()) << 32) | counter;
-        let b = (t * (1.0 / BUCKET_WIDTH)) as usize;
         self.len += 1;
         if b < self.next {
-            debug_assert!(false, "push into the bucket being drained");
+            // Ruled out by the argument above, but still exact: a sorted insert into the bucket being drained.
             let pos = self.head + self.run[self.head..].partition_point(|&k| k < key);
             self.run.insert(pos, key);
         } else {
-            debug_assert!(b < self.next + N_BUCKETS - 1, "push too far ahead");
-            self.ring[b.min(self.next + N_BUCKETS - 1) % N_BUCKETS].push(key);
+            self.ring[b % N_BUCKETS].push(key);
         }
     }
 
@@ -310,6 +321,30 @@ pub struct TeleaWorkspace {
 impl TeleaWorkspace {
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// Heap bytes this workspace holds (capacities, queues included), so a caller that keeps one between
+    /// calls can decide to release it.
+    pub fn capacity_bytes(&self) -> usize {
+        fn bytes<T>(v: &Vec<T>) -> usize {
+            v.capacity() * std::mem::size_of::<T>()
+        }
+        let e = &self.exact;
+        let b = &self.buckets;
+        bytes(&self.flags)
+            + bytes(&self.ring)
+            + bytes(&self.hdil)
+            + bytes(&self.t)
+            + bytes(&self.vals)
+            + bytes(&self.band)
+            + bytes(&self.changed)
+            + bytes(&self.offsets)
+            + bytes(&self.counts)
+            + e.ring.iter().map(bytes).sum::<usize>()
+            + bytes(&e.run)
+            + bytes(&e.order)
+            + b.ring.iter().map(bytes).sum::<usize>()
+            + bytes(&b.run)
     }
 }
 
@@ -861,6 +896,17 @@ mod tests {
     }
 
     #[test]
+    fn capacity_bytes_counts_what_a_call_leaves_behind() {
+        let mut ws = TeleaWorkspace::new();
+        assert_eq!(ws.capacity_bytes(), 0);
+        let mut out = vec![0.0f32; 30 * 20];
+        inpaint_telea(&vec![1.5f32; 600], &vec![1u8; 600], 30, 20, 1, 5.0, TeleaMode::Fast, &mut ws, &mut out).unwrap();
+        // At least the flags (1 B), T (4 B) and working values (4 B) of every padded cell.
+        let padded = (30 + 10) * (20 + 10);
+        assert!(ws.capacity_bytes() >= 9 * padded, "{}", ws.capacity_bytes());
+    }
+
+    #[test]
     fn radius_is_rounded_half_to_even_and_at_least_one() {
         assert_eq!(resolve_radius(0.0), Ok(1));
         assert_eq!(resolve_radius(1.5), Ok(2));
@@ -1007,6 +1053,28 @@ mod tests {
         }
         assert!(reference.is_empty());
         assert!(popped > 1000);
+    }
+
+    #[test]
+    fn exact_queue_refuses_a_push_too_far_ahead_in_every_build() {
+        // Before, only a `debug_assert!` guarded this; a release build clamped the key into the last
+        // bucket and popped it out of order. Run with `cargo test --release` too.
+        let mut q = ExactQueue::default();
+        q.push(0, 0.0);
+        q.push(1, 0.5);
+        assert_eq!(q.pop(), Some(0));
+        let far = (N_BUCKETS as f32) * BUCKET_WIDTH;
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| q.push(2, far)));
+        let msg = r.expect_err("a push a full ring ahead must panic");
+        assert!(msg.downcast_ref::<String>().is_some_and(|m| m.contains("the queue order would be wrong")), "{:?}", msg.downcast_ref::<String>());
+        let mut q = ExactQueue::default();
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| q.push(0, -1.0)));
+        assert!(r.is_err(), "a negative arrival time must panic");
+        // The last bucket that fits is accepted and popped in order.
+        let mut q = ExactQueue::default();
+        q.push(7, (N_BUCKETS as f32 - 1.5) * BUCKET_WIDTH);
+        q.push(8, 0.25);
+        assert_eq!((q.pop(), q.pop(), q.pop()), (Some(8), Some(7), None));
     }
 
     #[test]
