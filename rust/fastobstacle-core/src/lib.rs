@@ -12,6 +12,9 @@
 //! - [`near_filter`]: the near-sample filter and the nearest-sample fill of sparse depth.
 //! - [`telea`]: Telea inpainting, bit-exact with `cv2.inpaint(..., INPAINT_TELEA)` or in a faster mode.
 
+// The one exception is the AVX2 copy of the projection's first pass, allowed locally (projection.rs).
+#![deny(unsafe_code)]
+
 pub mod dbscan;
 pub mod error;
 pub mod near_filter;

@@ -152,6 +152,17 @@ pub struct ProjectionScratch {
     zbuf: Vec<f64>,
 }
 
+impl ProjectionScratch {
+    /// Heap bytes this scratch holds (its capacity, not its length), so a caller that keeps one between
+    /// calls can decide to release it.
+    pub fn capacity_bytes(&self) -> usize {
+        fn bytes<T>(v: &Vec<T>) -> usize {
+            v.capacity() * std::mem::size_of::<T>()
+        }
+        bytes(&self.pix) + bytes(&self.z) + bytes(&self.src) + bytes(&self.zbuf)
+    }
+}
+
 /// Outputs of [`project_points`]: `depth` receives the sparse depth (0 = no sample); `index`, if given, the
 /// winning point's index per pixel (−1 = none). Both `camera.height × camera.width`, row-major.
 pub struct ProjectionOut<'a> {
@@ -253,17 +264,33 @@ pub fn project_points<T: Coord>(
     Ok(stats)
 }
 
-/// Whether the AVX2 copy of the first pass may be used (the CPU has it and `FASTOBSTACLE_NO_SIMD` is unset).
-fn simd_allowed() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        static OK: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-        *OK.get_or_init(|| std::is_x86_feature_detected!("avx2") && std::env::var_os("FASTOBSTACLE_NO_SIMD").is_none())
+/// The witness that the AVX2 copy of the first pass may run. The field is private to this module, so
+/// [`Avx2::detect`] is the only way to build one; holding a value is the proof of the precondition of
+/// `classify_avx2`, which keeps `classify_dispatch` a sound safe function.
+mod avx2 {
+    #[derive(Debug, Clone, Copy)]
+    pub(super) struct Avx2(());
+
+    impl Avx2 {
+        /// `Some` only when the running CPU reports AVX2.
+        pub(super) fn detect() -> Option<Avx2> {
+            #[cfg(target_arch = "x86_64")]
+            {
+                std::is_x86_feature_detected!("avx2").then_some(Avx2(()))
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            {
+                None
+            }
+        }
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
+}
+use avx2::Avx2;
+
+/// The AVX2 witness if the copy may be used: the CPU has AVX2 and `FASTOBSTACLE_NO_SIMD` is unset.
+fn simd_allowed() -> Option<Avx2> {
+    static OK: std::sync::OnceLock<Option<Avx2>> = std::sync::OnceLock::new();
+    *OK.get_or_init(|| Avx2::detect().filter(|_| std::env::var_os("FASTOBSTACLE_NO_SIMD").is_none()))
 }
 
 /// One monomorphised first pass per (stride, rounding), so neither is decided per point; on x86-64 with
@@ -278,7 +305,7 @@ fn classify_dispatch<T: Coord>(
     rounding: Rounding,
     min_depth: f64,
     scratch: &mut ProjectionScratch,
-    simd: bool,
+    simd: Option<Avx2>,
 ) -> ProjectionStats {
     macro_rules! run {
         ($f:ident, $s:literal) => {
@@ -290,16 +317,21 @@ fn classify_dispatch<T: Coord>(
         };
     }
     #[cfg(target_arch = "x86_64")]
-    if simd {
-        // SAFETY: `simd` is true only when the CPU reports AVX2 (`simd_allowed`, or a test that checked it).
+    if simd.is_some() {
+        // SAFETY: an `Avx2` value exists only if `Avx2::detect` saw AVX2 on this CPU, which is the one
+        // precondition of `classify_avx2` (its `#[target_feature(enable = "avx2")]`).
+        #[allow(unsafe_code)]
         return unsafe { if stride == 3 { run!(classify_avx2, 3) } else { run!(classify_avx2, 4) } };
     }
     let _ = simd;
     if stride == 3 { run!(classify, 3) } else { run!(classify, 4) }
 }
 
+/// # Safety
+/// The CPU must support AVX2 (callers prove it with an [`Avx2`] witness).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
+#[allow(unsafe_code)]
 unsafe fn classify_avx2<T: Coord, R: Fn(f64) -> f64, const STRIDE: usize>(
     points: &[T],
     t: &[f64; 16],
@@ -516,9 +548,9 @@ mod tests {
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn avx2_and_portable_first_pass_agree_bit_for_bit() {
-        if !std::is_x86_feature_detected!("avx2") {
+        let Some(avx2) = Avx2::detect() else {
             return;
-        }
+        };
         let mut seed = 17u64;
         let mut next = move || {
             seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
@@ -536,8 +568,8 @@ mod tests {
                 for stride in [3usize, 4] {
                     let pts = &pts[..(pts.len() / stride) * stride];
                     let (mut a, mut b) = (ProjectionScratch::default(), ProjectionScratch::default());
-                    let sa = classify_dispatch(pts, stride, &t, &c, rounding, 0.25, &mut a, true);
-                    let sb = classify_dispatch(pts, stride, &t, &c, rounding, 0.25, &mut b, false);
+                    let sa = classify_dispatch(pts, stride, &t, &c, rounding, 0.25, &mut a, Some(avx2));
+                    let sb = classify_dispatch(pts, stride, &t, &c, rounding, 0.25, &mut b, None);
                     assert_eq!(sa, sb);
                     let k = sa.n_in_image;
                     assert_eq!(a.pix[..k], b.pix[..k]);
@@ -546,6 +578,18 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn capacity_bytes_counts_what_a_call_leaves_behind() {
+        let mut s = ProjectionScratch::default();
+        assert_eq!(s.capacity_bytes(), 0);
+        let c = cam(40, 30);
+        let pts: Vec<f64> = (0..1000 * 3).map(|k| if k % 3 == 2 { 2.0 } else { (k % 7) as f64 * 0.1 }).collect();
+        let (mut d, mut i) = (vec![0.0f32; c.pixels()], vec![0i64; c.pixels()]);
+        project_points(&pts, 3, &ID, &c, Rounding::Nearest, 0.0, &mut s, ProjectionOut { depth: &mut d, index: Some(&mut i) }).unwrap();
+        // pix + src (u32) and z (f64) for every point.
+        assert!(s.capacity_bytes() >= 16 * 1000, "{}", s.capacity_bytes());
     }
 
     #[test]
