@@ -112,10 +112,16 @@ pub struct FrameBuffers<'a> {
     pub foreground: &'a mut [u8],
 }
 
-/// Reusable scratch space, so that a stream of frames allocates nothing per frame after the first.
+/// Scratch space reused across frames: the normalised full-resolution map (the one buffer the size of the
+/// input) and the per-label statistics. Not everything is reused: DBSCAN allocates its grid-sized
+/// buffers on every call (features, window, neighbour masks; `grid_rows × grid_cols` cells, tiny next to
+/// the input), and the returned [`FrameSummary::clusters`] is a fresh `Vec` per frame.
 #[derive(Default)]
 pub struct Workspace {
     normalized: Vec<u8>,
+    sums: Vec<u64>,
+    sizes: Vec<usize>,
+    is_fg: Vec<bool>,
 }
 
 impl Workspace {
@@ -165,8 +171,11 @@ pub fn detect(depth: Depth<'_>, rows: usize, cols: usize, p: &ObstacleParams, ws
 
     let t0 = Instant::now();
     // Label statistics; slot 0 is noise, slot k + 1 is cluster k.
-    let mut sums = vec![0u64; n_clusters + 1];
-    let mut sizes = vec![0usize; n_clusters + 1];
+    let (sums, sizes, is_fg) = (&mut ws.sums, &mut ws.sizes, &mut ws.is_fg);
+    sums.clear();
+    sums.resize(n_clusters + 1, 0);
+    sizes.clear();
+    sizes.resize(n_clusters + 1, 0);
     for (&l, &v) in out.labels.iter().zip(out.grid.iter()) {
         let slot = (l + 1) as usize;
         sums[slot] += v as u64;
@@ -180,7 +189,8 @@ pub fn detect(depth: Depth<'_>, rows: usize, cols: usize, p: &ObstacleParams, ws
     // Stable: equal means keep label order (noise first). The reference's argsort is unstable.
     clusters.sort_by(|a, b| a.mean_depth.total_cmp(&b.mean_depth));
     let keep = (clusters.len() as f64 * p.cluster_fraction) as usize;
-    let mut is_fg = vec![false; n_clusters + 1];
+    is_fg.clear();
+    is_fg.resize(n_clusters + 1, false);
     for c in clusters.iter_mut().take(keep) {
         if c.mean_depth < p.max_mean_depth {
             c.foreground = true;
@@ -235,6 +245,23 @@ mod tests {
         assert!(s.normalize.constant);
         assert!(!s.obstacle);
         assert!(fg.iter().all(|&f| f == 0));
+    }
+
+    #[test]
+    fn a_reused_workspace_gives_the_same_results_as_a_fresh_one() {
+        // Frames with different cluster counts and sizes through one workspace: stale statistics from an
+        // earlier frame would change the foreground or the summary.
+        let p = ObstacleParams::reference();
+        let cells = p.grid_rows * p.grid_cols;
+        let mut ws = Workspace::new();
+        let frames = [scene(1.0), vec![3.0; 240 * 320], scene(5.0), scene(0.5), scene(1.0)];
+        for d in &frames {
+            let (want, want_fg) = run(d, 240, 320, &p);
+            let (mut g, mut l, mut f) = (vec![0; cells], vec![0; cells], vec![0; cells]);
+            let mut got = detect(Depth::F32(d), 240, 320, &p, &mut ws, FrameBuffers { grid: &mut g, labels: &mut l, foreground: &mut f }).unwrap();
+            got.timings = want.timings;
+            assert_eq!((got, f), (want, want_fg));
+        }
     }
 
     #[test]
