@@ -1,11 +1,43 @@
-"""Type stubs of the Rust extension ``fastobstacle._core`` (hand-written; keep in step with rust/fastobstacle-py)."""
+"""Type stubs of the Rust extension ``fastobstacle._core`` (hand-written; keep in step with rust/fastobstacle-py).
 
-from typing import Any
+Checked against the built module by ``python -m mypy.stubtest fastobstacle._core``.
+"""
+
+from typing import Any, final
 
 import numpy as np
 import numpy.typing as npt
+from typing_extensions import Self
 
+# pyo3 keeps the module's __all__ as names are added; stubtest checks this list against it.
+__all__ = [
+    "Algorithm1",
+    "FastObstacleError",
+    "InternalError",
+    "InvalidInputError",
+    "SCRATCH_KEEP_BYTES",
+    "__version__",
+    "_overflow_for_tests",
+    "_panic_for_tests",
+    "_scratch_bytes_for_tests",
+    "dbscan_grid_f32",
+    "dbscan_grid_f64",
+    "dbscan_grid_u16",
+    "dbscan_grid_u8",
+    "inpaint_telea_f32",
+    "inpaint_telea_u16",
+    "inpaint_telea_u8",
+    "inpaint_telea_u8c3",
+    "keep_near_samples",
+    "near_samples_mask",
+    "nearest_fill",
+    "normalize_depth",
+    "project_points",
+    "resize_bilinear_u8",
+    "roi_fraction",
+]
 __version__: str
+SCRATCH_KEEP_BYTES: int
 
 class FastObstacleError(Exception):
     """Base class of every error fastobstacle raises."""
@@ -61,10 +93,13 @@ def nearest_fill(
 ) -> npt.NDArray[np.float32] | npt.NDArray[np.float64]: ...
 
 def _panic_for_tests() -> None: ...
+def _overflow_for_tests(a: int, b: int) -> int: ...
+def _scratch_bytes_for_tests() -> tuple[int, int]: ...
 
+@final
 class Algorithm1:
-    def __init__(
-        self,
+    def __new__(
+        cls,
         *,
         grid_shape: tuple[int, int],
         eps: float,
@@ -77,7 +112,7 @@ class Algorithm1:
         roi_threshold: float,
         normalization: str = "minmax",
         depth_range: tuple[float, float] | None = None,
-    ) -> None: ...
+    ) -> Self: ...
     def detect(
         self, depth: npt.NDArray[np.float32] | npt.NDArray[np.float64]
     ) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.int32], npt.NDArray[np.uint8], dict[str, Any]]: ...

@@ -27,3 +27,21 @@ pub mod telea;
 pub mod value;
 
 pub use error::{Error, Result};
+
+/// `a + b` with the core's overflow checks. It exists so that the binding's tests can prove that a release
+/// build of this crate panics on integer overflow (`overflow-checks = true` in the workspace's release
+/// profile for this package) instead of wrapping silently; no kernel uses it.
+#[doc(hidden)]
+pub fn overflow_probe(a: usize, b: usize) -> usize {
+    a + b
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn overflow_probe_panics_on_overflow() {
+        assert_eq!(super::overflow_probe(2, 3), 5);
+        let r = std::panic::catch_unwind(|| super::overflow_probe(std::hint::black_box(usize::MAX), 1));
+        assert!(r.is_err(), "overflow checks are off for fastobstacle-core in this profile");
+    }
+}

@@ -2,6 +2,7 @@
 //! (dtype dispatch, contiguity) happens in the `fastobstacle` package; everything here hands NumPy memory to
 //! the core without copying and releases the GIL while the core works.
 
+mod args;
 mod arrays;
 mod dbscan;
 mod errors;
@@ -9,6 +10,7 @@ mod obstacle;
 mod projection;
 mod resize;
 mod roi;
+mod scratch;
 mod telea;
 
 use pyo3::prelude::*;
@@ -20,10 +22,25 @@ fn _panic_for_tests(py: Python<'_>) -> PyResult<()> {
     errors::run_detached(py, || -> Result<(), fastobstacle_core::Error> { panic!("deliberate test panic") })
 }
 
+/// `a + b` computed in the core, GIL released. Lets the tests prove that the core keeps its overflow checks
+/// in release builds: an overflow panics there and reaches Python as `fastobstacle.InternalError`.
+#[pyfunction]
+fn _overflow_for_tests(py: Python<'_>, a: usize, b: usize) -> PyResult<usize> {
+    errors::run_detached(py, move || -> Result<usize, fastobstacle_core::Error> { Ok(fastobstacle_core::overflow_probe(a, b)) })
+}
+
+/// Bytes of kernel scratch the calling thread keeps between calls: `(projection, telea)`. Each is at most
+/// `SCRATCH_KEEP_BYTES` after any call; the tests check that bound.
+#[pyfunction]
+fn _scratch_bytes_for_tests() -> (usize, usize) {
+    (projection::scratch_bytes(), telea::scratch_bytes())
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("SCRATCH_KEEP_BYTES", scratch::SCRATCH_KEEP_BYTES)?;
     m.add_function(wrap_pyfunction!(dbscan::dbscan_grid_u8, m)?)?;
     m.add_function(wrap_pyfunction!(dbscan::dbscan_grid_u16, m)?)?;
     m.add_function(wrap_pyfunction!(dbscan::dbscan_grid_f32, m)?)?;
@@ -41,5 +58,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(telea::inpaint_telea_u8c3, m)?)?;
     m.add_class::<obstacle::Algorithm1>()?;
     m.add_function(wrap_pyfunction!(_panic_for_tests, m)?)?;
+    m.add_function(wrap_pyfunction!(_overflow_for_tests, m)?)?;
+    m.add_function(wrap_pyfunction!(_scratch_bytes_for_tests, m)?)?;
     Ok(())
 }

@@ -10,6 +10,7 @@ use numpy::{PyArray2, PyArrayMethods, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use crate::args::size_tuple;
 use crate::arrays::{c_slice, shape2, zeros2};
 use crate::errors::{invalid, run_detached, to_py};
 use crate::resize::parse_normalization;
@@ -50,14 +51,14 @@ impl Algorithm1 {
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
-        grid_shape: (usize, usize),
+        grid_shape: &Bound<'_, PyAny>,
         eps: f64,
         min_samples: i64,
         coord_scale: (f64, f64),
         cluster_fraction: f64,
         max_mean_depth: f64,
         pixel_max_depth: f64,
-        roi: (usize, usize, usize, usize),
+        roi: &Bound<'_, PyAny>,
         roi_threshold: f64,
         normalization: &str,
         depth_range: Option<(f64, f64)>,
@@ -65,15 +66,17 @@ impl Algorithm1 {
         if min_samples < 1 {
             return Err(invalid(py, format!("min_samples: must be ≥ 1, got {min_samples}")));
         }
+        let grid_shape = size_tuple::<2>(py, "grid_shape", grid_shape)?;
+        let roi = size_tuple::<4>(py, "roi", roi)?;
         let params = ObstacleParams {
-            grid_rows: grid_shape.0,
-            grid_cols: grid_shape.1,
+            grid_rows: grid_shape[0],
+            grid_cols: grid_shape[1],
             normalization: parse_normalization(py, normalization, depth_range)?,
             dbscan: DbscanParams { eps, min_samples: min_samples as usize, coord_scale, value_scale: 1.0 },
             cluster_fraction,
             max_mean_depth,
             pixel_max_depth,
-            roi: Roi { row_start: roi.0, row_stop: roi.1, col_start: roi.2, col_stop: roi.3 },
+            roi: Roi { row_start: roi[0], row_stop: roi[1], col_start: roi[2], col_stop: roi[3] },
             roi_threshold,
         };
         params.validate().map_err(|e| to_py(py, e))?;

@@ -11,7 +11,9 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::arrays::{c_slice, shape2, zeros2};
+use crate::args::size_arg;
 use crate::errors::{invalid, run_detached};
+use crate::scratch;
 
 fn parse_rounding(py: Python<'_>, s: &str) -> PyResult<Rounding> {
     match s {
@@ -42,9 +44,13 @@ fn stats_dict<'py>(py: Python<'py>, s: &ProjectionStats) -> PyResult<Bound<'py, 
 }
 
 thread_local! {
-    // One scratch per thread, reused across calls (the GIL is released but the work stays on this thread):
-    // a stream of frames then allocates nothing after the first. It keeps the largest sizes seen.
+    // One scratch per thread, reused across calls and bounded by `scratch::SCRATCH_KEEP_BYTES` (see scratch.rs).
     static SCRATCH: RefCell<ProjectionScratch> = RefCell::new(ProjectionScratch::default());
+}
+
+/// Bytes of projection scratch the calling thread keeps.
+pub fn scratch_bytes() -> usize {
+    scratch::kept_bytes(&SCRATCH)
 }
 
 type Projected<'py> = (Bound<'py, PyArray2<f32>>, Option<Bound<'py, PyArray2<i64>>>, Bound<'py, PyDict>);
@@ -58,7 +64,7 @@ pub fn project_points<'py>(
     py: Python<'py>,
     points: &Bound<'py, PyAny>,
     transform: PyReadonlyArray2<'py, f64>,
-    camera: (f64, f64, f64, f64, usize, usize),
+    camera: (f64, f64, f64, f64, Bound<'py, PyAny>, Bound<'py, PyAny>),
     rounding: &str,
     min_depth: f64,
     out: Option<Bound<'py, PyArray2<f32>>>,
@@ -66,6 +72,7 @@ pub fn project_points<'py>(
 ) -> PyResult<Projected<'py>> {
     let rounding = parse_rounding(py, rounding)?;
     let (fx, fy, cx, cy, width, height) = camera;
+    let (width, height) = (size_arg(py, "camera width", &width)?, size_arg(py, "camera height", &height)?);
     let cam = Camera { fx, fy, cx, cy, width, height };
     if shape2(&transform) != (4, 4) {
         return Err(invalid(py, format!("T_cam_from_points: expected a 4×4 matrix, got {:?}", transform.shape())));
@@ -98,9 +105,8 @@ pub fn project_points<'py>(
             let mut iw = index.as_ref().map(|i| i.readwrite());
             let idx = iw.as_mut().map(|i| i.as_slice_mut().expect("a fresh array is contiguous"));
             run_detached(py, move || {
-                SCRATCH.with(|s| {
-                    let mut scratch = s.borrow_mut();
-                    projection::project_points(pts, stride, &t, &cam, rounding, min_depth, &mut scratch, ProjectionOut { depth: d, index: idx })
+                scratch::with_bounded(&SCRATCH, |scratch| {
+                    projection::project_points(pts, stride, &t, &cam, rounding, min_depth, scratch, ProjectionOut { depth: d, index: idx })
                 })
             })?
         }};
@@ -119,7 +125,8 @@ pub fn project_points<'py>(
 /// uint8 (H, W): 1 where a sample (non-zero `sample_mask`) lies within `radius` in `shape`, else 0.
 #[pyfunction]
 #[pyo3(signature = (sample_mask, radius, shape="square"))]
-pub fn near_samples_mask<'py>(py: Python<'py>, sample_mask: PyReadonlyArray2<'py, u8>, radius: usize, shape: &str) -> PyResult<Bound<'py, PyArray2<u8>>> {
+pub fn near_samples_mask<'py>(py: Python<'py>, sample_mask: PyReadonlyArray2<'py, u8>, radius: &Bound<'py, PyAny>, shape: &str) -> PyResult<Bound<'py, PyArray2<u8>>> {
+    let radius = size_arg(py, "radius", radius)?;
     let shape = parse_shape(py, shape)?;
     let (rows, cols) = shape2(&sample_mask);
     let m = c_slice(py, "sample_mask", &sample_mask)?;
@@ -148,15 +155,16 @@ macro_rules! float_dispatch {
 
 /// `dense` where a sample lies within `radius`, else `fill`; same dtype as `dense`.
 #[pyfunction]
-#[pyo3(signature = (dense, sample_mask, radius, shape="square", fill=-1.0))]
+#[pyo3(signature = (dense, sample_mask, radius, shape="square", fill=-1.0), text_signature = "(dense, sample_mask, radius, shape='square', fill=-1.0)")]
 pub fn keep_near_samples<'py>(
     py: Python<'py>,
     dense: &Bound<'py, PyAny>,
     sample_mask: PyReadonlyArray2<'py, u8>,
-    radius: usize,
+    radius: &Bound<'py, PyAny>,
     shape: &str,
     fill: f64,
 ) -> PyResult<Bound<'py, PyAny>> {
+    let radius = size_arg(py, "radius", radius)?;
     let shape = parse_shape(py, shape)?;
     let m = c_slice(py, "sample_mask", &sample_mask)?;
     if shape2(&sample_mask) != (dense.getattr("shape")?.extract::<(usize, usize)>().unwrap_or((usize::MAX, 0))) {

@@ -6,6 +6,7 @@ use fastobstacle_core::resize::resize_bilinear_u8 as core_resize;
 use numpy::{PyArray2, PyArrayMethods, PyReadonlyArray2};
 use pyo3::prelude::*;
 
+use crate::args::size_arg;
 use crate::arrays::{c_slice, shape2, zeros2};
 use crate::errors::{invalid, run_detached};
 
@@ -53,7 +54,8 @@ pub fn normalize_depth<'py>(
 
 /// uint8 bilinear resize, bit-exact with `cv2.resize(src, (out_cols, out_rows), INTER_LINEAR)`.
 #[pyfunction]
-pub fn resize_bilinear_u8<'py>(py: Python<'py>, src: PyReadonlyArray2<'py, u8>, out_rows: usize, out_cols: usize) -> PyResult<Bound<'py, PyArray2<u8>>> {
+pub fn resize_bilinear_u8<'py>(py: Python<'py>, src: PyReadonlyArray2<'py, u8>, out_rows: &Bound<'py, PyAny>, out_cols: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<u8>>> {
+    let (out_rows, out_cols) = (size_arg(py, "out_rows", out_rows)?, size_arg(py, "out_cols", out_cols)?);
     let (rows, cols) = shape2(&src);
     let s = c_slice(py, "src", &src)?;
     let out = zeros2::<u8>(py, out_rows, out_cols);

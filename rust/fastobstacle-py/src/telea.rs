@@ -1,6 +1,7 @@
 //! `_core.inpaint_telea_<dtype>`: one entry point per accepted image type; `fastobstacle.inpaint_telea`
 //! validates and dispatches. Each call reuses a per-thread workspace, so repeated frames of one size
-//! allocate nothing but the output array.
+//! allocate nothing but the output array; a workspace above `SCRATCH_KEEP_BYTES` is released after the
+//! call (scratch.rs).
 
 use std::cell::RefCell;
 
@@ -10,9 +11,16 @@ use pyo3::prelude::*;
 
 use crate::arrays::{c_slice, shape2, zeros2};
 use crate::errors::{invalid, run_detached};
+use crate::scratch;
 
 thread_local! {
+    // One workspace per thread, reused across calls and bounded by `scratch::SCRATCH_KEEP_BYTES` (see scratch.rs).
     static WORKSPACE: RefCell<TeleaWorkspace> = RefCell::new(TeleaWorkspace::new());
+}
+
+/// Bytes of Telea workspace the calling thread keeps.
+pub fn scratch_bytes() -> usize {
+    scratch::kept_bytes(&WORKSPACE)
 }
 
 fn parse_mode(py: Python<'_>, mode: &str) -> PyResult<TeleaMode> {
@@ -41,16 +49,8 @@ fn run<S: fastobstacle_core::telea::TeleaSample>(
     out: &mut [S],
 ) -> PyResult<()> {
     let (rows, cols, channels) = shape;
-    run_detached(py, move || {
-        WORKSPACE.with(|ws| {
-            // A workspace left borrowed by a caught panic cannot happen (the borrow ends with the closure),
-            // but fall back to a fresh one rather than panic again.
-            match ws.try_borrow_mut() {
-                Ok(mut w) => inpaint_telea(image, mask, rows, cols, channels, radius, mode, &mut w, out),
-                Err(_) => inpaint_telea(image, mask, rows, cols, channels, radius, mode, &mut TeleaWorkspace::new(), out),
-            }
-        })
-    })
+    // The borrow of the workspace ends with the closure, on unwind too, so it is never found borrowed.
+    run_detached(py, move || scratch::with_bounded(&WORKSPACE, |w| inpaint_telea(image, mask, rows, cols, channels, radius, mode, w, out)))
 }
 
 macro_rules! telea_entry_2d {
