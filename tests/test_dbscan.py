@@ -120,3 +120,22 @@ def test_views_give_the_same_labels_as_their_copies():
 def test_empty_grid_gives_empty_labels():
     out = fo.dbscan_grid(np.zeros((0, 5), np.uint8), 1.0, 1)
     assert out.shape == (0, 5) and out.dtype == np.int32
+
+
+@pytest.mark.parametrize(
+    "eps,cs,vs",
+    [
+        (1e20, (1.0, 1.0), 1.0),  # eps / coord_scale ≥ 2⁶⁴: the window used to wrap to the centre cell only
+        (5.0, (1e-19, 1e-19), 1.0),  # the natural way to ask for value-only clustering
+        (5.0, (1e-19, 1.0), 1.0),  # one axis only
+        (1e300, (1e-300, 1e-300), 1e-300),
+    ],
+)
+def test_matches_sklearn_at_extreme_eps_over_coord_scale(eps, cs, vs):
+    const = np.full((4, 5), 7, np.uint8)
+    two_levels = np.array([[0, 0, 200, 200, 0]] * 4, np.uint8)
+    for grid in (const, two_levels):
+        ours = fo.dbscan_grid(grid, eps, 2, coord_scale=cs, value_scale=vs)
+        np.testing.assert_array_equal(ours, sklearn_dbscan_grid(grid, eps, 2, cs, vs), err_msg=f"{grid} eps={eps} cs={cs}")
+    # A constant grid is one cluster whatever the scale (review finding 3: it used to be all noise).
+    assert (fo.dbscan_grid(const, eps, 2, coord_scale=cs, value_scale=vs) == 0).all()
