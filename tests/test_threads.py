@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 
@@ -31,6 +32,10 @@ def _best_spinner_ratio(call, stop_at: float = float("inf")) -> tuple[float, lis
         while not stop.is_set():
             counter[0] += 1
 
+    # A short switch interval shortens the spinner's turn after a GIL-holding call returns (its leak into
+    # the measurement); it changes nothing for a call that releases the GIL.
+    old_interval = sys.getswitchinterval()
+    sys.setswitchinterval(0.001)
     t = threading.Thread(target=spin, daemon=True)
     t.start()
     ratios = []
@@ -51,6 +56,7 @@ def _best_spinner_ratio(call, stop_at: float = float("inf")) -> tuple[float, lis
     finally:
         stop.set()
         t.join()
+        sys.setswitchinterval(old_interval)
     return max(ratios), ratios
 
 
@@ -67,7 +73,7 @@ def test_control_a_call_that_holds_the_gil_does_not_meet_the_bar():
     # about as long as the kernel above. (A pure-Python loop would not do: the interpreter hands the GIL
     # over every 5 ms switch interval, so the spinner would get about half of its rate.)
     rng = np.random.default_rng(1)
-    data = rng.random(300_000).tolist()
+    data = rng.random(400_000).tolist()
     best, ratios = _best_spinner_ratio(lambda: sorted(data))
     assert best < BAR, f"spinner ran at {ratios} of its solo rate during a GIL-holding call"
 
