@@ -280,9 +280,8 @@ mod tests {
     /// Textbook DBSCAN over explicit feature vectors, written as sklearn's `dbscan_inner` reads.
     fn brute(values: &[f64], rows: usize, cols: usize, p: &DbscanParams) -> Vec<i32> {
         let n = rows * cols;
-        let feat: Vec<[f64; 3]> = (0..n)
-            .map(|i| [(i / cols) as f64 * p.coord_scale.0, (i % cols) as f64 * p.coord_scale.1, values[i] * p.value_scale])
-            .collect();
+        let feat: Vec<[f64; 3]> =
+            (0..n).map(|i| [(i / cols) as f64 * p.coord_scale.0, (i % cols) as f64 * p.coord_scale.1, values[i] * p.value_scale]).collect();
         let near = |a: usize, b: usize| {
             let mut t = 0.0;
             for k in 0..3 {
@@ -337,7 +336,10 @@ mod tests {
         let mut labels = [0; 4];
         let g = [0f32; 4];
         assert!(matches!(dbscan_grid(&g, 2, 2, &DbscanParams::new(0.0, 1), &mut labels), Err(Error::InvalidArgument { name: "eps", .. })));
-        assert!(matches!(dbscan_grid(&g, 2, 2, &DbscanParams::new(1.0, 0), &mut labels), Err(Error::InvalidArgument { name: "min_samples", .. })));
+        assert!(matches!(
+            dbscan_grid(&g, 2, 2, &DbscanParams::new(1.0, 0), &mut labels),
+            Err(Error::InvalidArgument { name: "min_samples", .. })
+        ));
         assert!(matches!(dbscan_grid(&g, 4, 2, &DbscanParams::new(1.0, 1), &mut labels), Err(Error::Shape { .. })));
         let nan = [0.0, f32::NAN, 0.0, 0.0];
         assert_eq!(dbscan_grid(&nan, 2, 2, &DbscanParams::new(1.0, 1), &mut labels), Err(Error::NonFinite { name: "grid", index: 1 }));

@@ -253,7 +253,11 @@ fn edt_rows(mask: &[u8], rows: usize, cols: usize, cap: u64, mut per_row: impl F
                 NONE
             } else {
                 let dv = (n as u64).abs_diff(r as u64);
-                if dv > cap { NONE } else { dv * dv }
+                if dv > cap {
+                    NONE
+                } else {
+                    dv * dv
+                }
             };
         }
         let found = env.run(&f, &mut d, &mut arg);
@@ -281,7 +285,15 @@ pub fn near_samples_mask(mask: &[u8], rows: usize, cols: usize, radius: usize, s
     near_samples_mask_with(mask, rows, cols, radius, shape, out, SPAN_MAX_RADIUS)
 }
 
-fn near_samples_mask_with(mask: &[u8], rows: usize, cols: usize, radius: usize, shape: Shape, out: &mut [u8], span_max: usize) -> Result<()> {
+fn near_samples_mask_with(
+    mask: &[u8],
+    rows: usize,
+    cols: usize,
+    radius: usize,
+    shape: Shape,
+    out: &mut [u8],
+    span_max: usize,
+) -> Result<()> {
     check("sample_mask", mask.len(), rows, cols)?;
     check("out", out.len(), rows, cols)?;
     if radius > MAX_RADIUS {

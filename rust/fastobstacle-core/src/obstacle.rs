@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use crate::dbscan::{dbscan_grid, DbscanParams, NOISE};
 use crate::error::{check_len, Error, Result};
-use crate::normalize::{normalize_f32, normalize_f64, NormalizeInfo, Normalization};
+use crate::normalize::{normalize_f32, normalize_f64, Normalization, NormalizeInfo};
 use crate::resize::resize_bilinear_u8;
 use crate::roi::{roi_count, Roi};
 
@@ -135,7 +135,14 @@ fn ms_since(t: Instant) -> f64 {
 }
 
 /// Runs Algorithm 1 on one `rows × cols` depth map.
-pub fn detect(depth: Depth<'_>, rows: usize, cols: usize, p: &ObstacleParams, ws: &mut Workspace, out: FrameBuffers<'_>) -> Result<FrameSummary> {
+pub fn detect(
+    depth: Depth<'_>,
+    rows: usize,
+    cols: usize,
+    p: &ObstacleParams,
+    ws: &mut Workspace,
+    out: FrameBuffers<'_>,
+) -> Result<FrameSummary> {
     p.validate()?;
     check_len("depth", depth.len(), rows, cols)?;
     let cells = p.grid_rows * p.grid_cols;
@@ -216,7 +223,15 @@ mod tests {
     fn run(depth: &[f32], rows: usize, cols: usize, p: &ObstacleParams) -> (FrameSummary, Vec<u8>) {
         let cells = p.grid_rows * p.grid_cols;
         let (mut g, mut l, mut f) = (vec![0; cells], vec![0; cells], vec![0; cells]);
-        let s = detect(Depth::F32(depth), rows, cols, p, &mut Workspace::new(), FrameBuffers { grid: &mut g, labels: &mut l, foreground: &mut f }).unwrap();
+        let s = detect(
+            Depth::F32(depth),
+            rows,
+            cols,
+            p,
+            &mut Workspace::new(),
+            FrameBuffers { grid: &mut g, labels: &mut l, foreground: &mut f },
+        )
+        .unwrap();
         (s, f)
     }
 
@@ -226,7 +241,11 @@ mod tests {
         (0..rows * cols)
             .map(|i| {
                 let (r, c) = (i / cols, i % cols);
-                if (20..120).contains(&r) && (90..230).contains(&c) { box_depth } else { 8.0 + (c as f32) * 0.001 }
+                if (20..120).contains(&r) && (90..230).contains(&c) {
+                    box_depth
+                } else {
+                    8.0 + (c as f32) * 0.001
+                }
             })
             .collect()
     }
@@ -258,7 +277,8 @@ mod tests {
         for d in &frames {
             let (want, want_fg) = run(d, 240, 320, &p);
             let (mut g, mut l, mut f) = (vec![0; cells], vec![0; cells], vec![0; cells]);
-            let mut got = detect(Depth::F32(d), 240, 320, &p, &mut ws, FrameBuffers { grid: &mut g, labels: &mut l, foreground: &mut f }).unwrap();
+            let mut got =
+                detect(Depth::F32(d), 240, 320, &p, &mut ws, FrameBuffers { grid: &mut g, labels: &mut l, foreground: &mut f }).unwrap();
             got.timings = want.timings;
             assert_eq!((got, f), (want, want_fg));
         }
@@ -270,7 +290,8 @@ mod tests {
         let d = vec![1.0f32; 40 * 40];
         let cells = p.grid_rows * p.grid_cols;
         let (mut g, mut l, mut f) = (vec![0; cells], vec![0; cells], vec![0; cells]);
-        let e = detect(Depth::F32(&d), 40, 40, &p, &mut Workspace::new(), FrameBuffers { grid: &mut g, labels: &mut l, foreground: &mut f });
+        let e =
+            detect(Depth::F32(&d), 40, 40, &p, &mut Workspace::new(), FrameBuffers { grid: &mut g, labels: &mut l, foreground: &mut f });
         assert!(matches!(e, Err(Error::InvalidArgument { name: "grid_shape", .. })));
     }
 }

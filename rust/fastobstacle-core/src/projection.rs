@@ -32,11 +32,15 @@ pub enum Rounding {
 #[inline(always)]
 pub fn round_half_even(u: f64) -> f64 {
     const BIG: f64 = 4503599627370496.0; // 2⁵²
-    // On |u| and with the sign put back, so there is no branch on the sign (which would mispredict on
-    // LiDAR data: half the points are behind the camera); rounding half to even is symmetric in the sign.
+                                         // On |u| and with the sign put back, so there is no branch on the sign (which would mispredict on
+                                         // LiDAR data: half the points are behind the camera); rounding half to even is symmetric in the sign.
     let a = u.abs();
     let r = ((a + BIG) - BIG).copysign(u);
-    if a < BIG { r } else { u }
+    if a < BIG {
+        r
+    } else {
+        u
+    }
 }
 
 /// `floor(u)`, exactly, from [`round_half_even`]: the nearest integer, minus one if it lies above `u`.
@@ -321,10 +325,20 @@ fn classify_dispatch<T: Coord>(
         // SAFETY: an `Avx2` value exists only if `Avx2::detect` saw AVX2 on this CPU, which is the one
         // precondition of `classify_avx2` (its `#[target_feature(enable = "avx2")]`).
         #[allow(unsafe_code)]
-        return unsafe { if stride == 3 { run!(classify_avx2, 3) } else { run!(classify_avx2, 4) } };
+        return unsafe {
+            if stride == 3 {
+                run!(classify_avx2, 3)
+            } else {
+                run!(classify_avx2, 4)
+            }
+        };
     }
     let _ = simd;
-    if stride == 3 { run!(classify, 3) } else { run!(classify, 4) }
+    if stride == 3 {
+        run!(classify, 3)
+    } else {
+        run!(classify, 4)
+    }
 }
 
 /// # Safety
@@ -432,7 +446,8 @@ mod tests {
         let n = c.pixels();
         let (mut d, mut idx) = (vec![7.0f32; n], vec![7i64; n]);
         let mut scratch = ProjectionScratch::default();
-        let s = project_points(points, stride, &ID, c, r, 0.0, &mut scratch, ProjectionOut { depth: &mut d, index: Some(&mut idx) }).unwrap();
+        let s =
+            project_points(points, stride, &ID, c, r, 0.0, &mut scratch, ProjectionOut { depth: &mut d, index: Some(&mut idx) }).unwrap();
         (d, idx, s)
     }
 
@@ -518,17 +533,56 @@ mod tests {
             let pts: Vec<f64> = (0..n * 3).map(|k| if k % 3 == 2 { next() * 6.0 - 1.0 } else { next() * 2.0 - 1.0 }).collect();
             let np = c.pixels();
             let (mut d1, mut i1, mut d2, mut i2) = (vec![0.0f32; np], vec![0i64; np], vec![0.0f32; np], vec![0i64; np]);
-            let s1 = project_points(&pts, 3, &ID, &c, Rounding::Nearest, 0.0, &mut shared, ProjectionOut { depth: &mut d1, index: Some(&mut i1) }).unwrap();
+            let s1 = project_points(
+                &pts,
+                3,
+                &ID,
+                &c,
+                Rounding::Nearest,
+                0.0,
+                &mut shared,
+                ProjectionOut { depth: &mut d1, index: Some(&mut i1) },
+            )
+            .unwrap();
             let mut fresh = ProjectionScratch::default();
-            let s2 = project_points(&pts, 3, &ID, &c, Rounding::Nearest, 0.0, &mut fresh, ProjectionOut { depth: &mut d2, index: Some(&mut i2) }).unwrap();
+            let s2 = project_points(
+                &pts,
+                3,
+                &ID,
+                &c,
+                Rounding::Nearest,
+                0.0,
+                &mut fresh,
+                ProjectionOut { depth: &mut d2, index: Some(&mut i2) },
+            )
+            .unwrap();
             assert_eq!((d1, i1, s1), (d2, i2, s2));
         }
     }
 
     #[test]
     fn fast_rounding_equals_the_library_functions() {
-        let mut vals = vec![0.0, -0.0, 0.5, -0.5, 1.5, 2.5, -1.5, -2.5, 0.49999999999999994, -0.49999999999999994, 4503599627370495.5,
-            4503599627370496.0, -4503599627370495.5, 1e300, -1e300, f64::INFINITY, f64::NEG_INFINITY, f64::MIN_POSITIVE, -f64::MIN_POSITIVE];
+        let mut vals = vec![
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.5,
+            2.5,
+            -1.5,
+            -2.5,
+            0.49999999999999994,
+            -0.49999999999999994,
+            4503599627370495.5,
+            4503599627370496.0,
+            -4503599627370495.5,
+            1e300,
+            -1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::MIN_POSITIVE,
+            -f64::MIN_POSITIVE,
+        ];
         let mut seed = 1u64;
         for _ in 0..100_000 {
             seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
@@ -562,7 +616,13 @@ mod tests {
         for case in 0..60 {
             let n = 1 + (next() * 700.0) as usize;
             let pts: Vec<f64> = (0..n * 4)
-                .map(|_| if next() < 0.03 { specials[(next() * 8.0) as usize % 8] } else { (next() * 8.0 - 4.0) * if case % 2 == 0 { 1.0 } else { 3.0 } })
+                .map(|_| {
+                    if next() < 0.03 {
+                        specials[(next() * 8.0) as usize % 8]
+                    } else {
+                        (next() * 8.0 - 4.0) * if case % 2 == 0 { 1.0 } else { 3.0 }
+                    }
+                })
                 .collect();
             for rounding in [Rounding::Nearest, Rounding::Floor, Rounding::Kitti] {
                 for stride in [3usize, 4] {

@@ -19,12 +19,18 @@ impl Roi {
     /// Checks that the rectangle is non-empty and lies inside a `rows × cols` grid.
     pub fn validate(&self, rows: usize, cols: usize) -> Result<()> {
         if self.row_start >= self.row_stop || self.col_start >= self.col_stop {
-            return Err(Error::invalid("roi", format!("is empty: rows {}..{}, cols {}..{}", self.row_start, self.row_stop, self.col_start, self.col_stop)));
+            return Err(Error::invalid(
+                "roi",
+                format!("is empty: rows {}..{}, cols {}..{}", self.row_start, self.row_stop, self.col_start, self.col_stop),
+            ));
         }
         if self.row_stop > rows || self.col_stop > cols {
             return Err(Error::invalid(
                 "roi",
-                format!("rows {}..{}, cols {}..{} reach outside the {rows}×{cols} grid", self.row_start, self.row_stop, self.col_start, self.col_stop),
+                format!(
+                    "rows {}..{}, cols {}..{} reach outside the {rows}×{cols} grid",
+                    self.row_start, self.row_stop, self.col_start, self.col_stop
+                ),
             ));
         }
         Ok(())

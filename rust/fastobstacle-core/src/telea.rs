@@ -467,7 +467,9 @@ fn prepare<S: TeleaSample>(ws: &mut TeleaWorkspace, image: &[S], mask: &[u8], g:
     for y in 0..g.rows {
         let row = g.cell(y, 0);
         for c in row..row + g.cols {
-            if ws.flags[c] == KNOWN && (ws.flags[c - s] == INSIDE || ws.flags[c - 1] == INSIDE || ws.flags[c + 1] == INSIDE || ws.flags[c + s] == INSIDE) {
+            if ws.flags[c] == KNOWN
+                && (ws.flags[c - s] == INSIDE || ws.flags[c - 1] == INSIDE || ws.flags[c + 1] == INSIDE || ws.flags[c + s] == INSIDE)
+            {
                 ws.band.push(c as u32);
             }
         }
@@ -824,9 +826,8 @@ mod tests {
         22, 198, 167, 112, 110, 219, 22, 178, 51, 24, 134, 249, 188, 194, 183, 201, 131, 32, 214, 115, 128, 94, 46, 237, 200, 164, 103,
         210, 139, 113, 115, 58, 23, 141, 227, 16, 219, 211, 70, 161, 42, 194,
     ];
-    const MASK: [u8; 42] = [
-        1, 0, 0, 0, 1, 0, 1, 1, 0, 0, 0, 1, 1, 0, 1, 1, 0, 1, 0, 0, 0, 0, 1, 0, 0, 1, 1, 0, 1, 1, 1, 0, 0, 0, 0, 0, 0, 1, 1, 0, 0, 1,
-    ];
+    const MASK: [u8; 42] =
+        [1, 0, 0, 0, 1, 0, 1, 1, 0, 0, 0, 1, 1, 0, 1, 1, 0, 1, 0, 0, 0, 0, 1, 0, 0, 1, 1, 0, 1, 1, 1, 0, 0, 0, 0, 0, 0, 1, 1, 0, 0, 1];
     const CV2_U8_R1: [u8; 42] = [
         198, 198, 167, 112, 165, 219, 207, 50, 51, 24, 134, 179, 194, 194, 93, 92, 131, 169, 214, 115, 128, 94, 92, 237, 200, 201, 204,
         210, 56, 124, 147, 58, 23, 141, 227, 16, 219, 148, 60, 161, 42, 136,
@@ -837,25 +838,24 @@ mod tests {
     ];
     /// Input `IMG as u16 * 257`, radius 4.
     const CV2_U16_R4: [u16; 42] = [
-        31271, 50886, 42919, 28784, 38489, 56283, 45989, 26706, 13107, 6168, 34438, 41555, 42082, 49858, 30139, 26756, 33667, 40048,
-        54998, 29555, 32896, 24158, 30430, 60909, 51400, 40070, 42004, 53970, 41140, 34927, 38371, 14906, 5911, 36237, 58339, 4112,
-        56283, 35719, 31171, 41377, 10794, 35790,
+        31271, 50886, 42919, 28784, 38489, 56283, 45989, 26706, 13107, 6168, 34438, 41555, 42082, 49858, 30139, 26756, 33667, 40048, 54998,
+        29555, 32896, 24158, 30430, 60909, 51400, 40070, 42004, 53970, 41140, 34927, 38371, 14906, 5911, 36237, 58339, 4112, 56283, 35719,
+        31171, 41377, 10794, 35790,
     ];
     /// Bits of the output for input `IMG as f32 / 7`, radius 3.
     const CV2_F32_R3_BITS: [u32; 42] = [
-        0x418d7d0f, 0x41e24925, 0x41bedb6e, 0x41800000, 0x41a70c9a, 0x41fa4925, 0x41c2a1aa, 0x4175652b, 0x40e92492, 0x405b6db7,
-        0x41992492, 0x41b93f06, 0x41b7d7ff, 0x41ddb6db, 0x4191a835, 0x4183941a, 0x4195b6db, 0x41a8d9a6, 0x41f49249, 0x41836db7,
-        0x41924925, 0x4156db6e, 0x41978679, 0x42076db7, 0x41e49249, 0x41af0840, 0x41be9fd8, 0x41f00000, 0x41c69d7b, 0x41996868,
-        0x41a2e393, 0x41049249, 0x40524925, 0x41a12492, 0x4201b6db, 0x40124925, 0x41fa4925, 0x4198a0ee, 0x418d2a05, 0x41b80000,
-        0x40c00000, 0x419ed3d0,
+        0x418d7d0f, 0x41e24925, 0x41bedb6e, 0x41800000, 0x41a70c9a, 0x41fa4925, 0x41c2a1aa, 0x4175652b, 0x40e92492, 0x405b6db7, 0x41992492,
+        0x41b93f06, 0x41b7d7ff, 0x41ddb6db, 0x4191a835, 0x4183941a, 0x4195b6db, 0x41a8d9a6, 0x41f49249, 0x41836db7, 0x41924925, 0x4156db6e,
+        0x41978679, 0x42076db7, 0x41e49249, 0x41af0840, 0x41be9fd8, 0x41f00000, 0x41c69d7b, 0x41996868, 0x41a2e393, 0x41049249, 0x40524925,
+        0x41a12492, 0x4201b6db, 0x40124925, 0x41fa4925, 0x4198a0ee, 0x418d2a05, 0x41b80000, 0x40c00000, 0x419ed3d0,
     ];
     /// Channels (IMG, IMG upside down, 255 − IMG), radius 2.
     const CV2_U8C3_R2: [u8; 126] = [
         125, 167, 131, 198, 219, 57, 167, 211, 88, 112, 70, 143, 167, 103, 89, 219, 42, 36, 189, 147, 67, 82, 138, 174, 51, 113, 204, 24,
         115, 231, 134, 58, 121, 172, 122, 84, 178, 172, 79, 194, 227, 61, 91, 172, 166, 91, 172, 165, 131, 237, 124, 158, 124, 98, 214,
         164, 41, 115, 103, 140, 128, 210, 127, 94, 183, 161, 125, 180, 132, 237, 131, 18, 200, 32, 55, 164, 104, 93, 174, 137, 83, 210,
-        128, 45, 220, 200, 36, 149, 173, 108, 165, 147, 91, 58, 134, 197, 23, 249, 232, 141, 188, 114, 227, 194, 28, 16, 22, 239, 219,
-        198, 36, 154, 152, 102, 100, 144, 157, 161, 110, 94, 42, 219, 213, 144, 188, 112,
+        128, 45, 220, 200, 36, 149, 173, 108, 165, 147, 91, 58, 134, 197, 23, 249, 232, 141, 188, 114, 227, 194, 28, 16, 22, 239, 219, 198,
+        36, 154, 152, 102, 100, 144, 157, 161, 110, 94, 42, 219, 213, 144, 188, 112,
     ];
 
     fn run<S: TeleaSample + Default>(img: &[S], mask: &[u8], rows: usize, cols: usize, ch: usize, r: f64, mode: TeleaMode) -> Vec<S> {
@@ -987,12 +987,30 @@ mod tests {
         let mut ws = TeleaWorkspace::new();
         let mut out = [0u8; 42];
         let e = |r: Result<()>| r.unwrap_err();
-        assert!(matches!(e(inpaint_telea(&IMG, &MASK[..41], 6, 7, 1, 1.0, TeleaMode::OpenCv, &mut ws, &mut out)), Error::Shape { name: "mask", .. }));
-        assert!(matches!(e(inpaint_telea(&IMG[..40], &MASK, 6, 7, 1, 1.0, TeleaMode::OpenCv, &mut ws, &mut out)), Error::Shape { name: "image", .. }));
-        assert!(matches!(e(inpaint_telea(&IMG, &MASK, 6, 7, 1, 1.0, TeleaMode::OpenCv, &mut ws, &mut out[..41])), Error::Shape { name: "out", .. }));
-        assert!(matches!(e(inpaint_telea(&IMG, &MASK, 6, 7, 2, 1.0, TeleaMode::OpenCv, &mut ws, &mut out)), Error::InvalidArgument { name: "image", .. }));
-        assert!(matches!(e(inpaint_telea(&IMG, &MASK, 6, 7, 1, -1.0, TeleaMode::Fast, &mut ws, &mut out)), Error::InvalidArgument { name: "radius", .. }));
-        assert!(matches!(e(inpaint_telea::<u8>(&[], &[], 0, 7, 1, 1.0, TeleaMode::Fast, &mut ws, &mut [])), Error::Shape { name: "image", .. }));
+        assert!(matches!(
+            e(inpaint_telea(&IMG, &MASK[..41], 6, 7, 1, 1.0, TeleaMode::OpenCv, &mut ws, &mut out)),
+            Error::Shape { name: "mask", .. }
+        ));
+        assert!(matches!(
+            e(inpaint_telea(&IMG[..40], &MASK, 6, 7, 1, 1.0, TeleaMode::OpenCv, &mut ws, &mut out)),
+            Error::Shape { name: "image", .. }
+        ));
+        assert!(matches!(
+            e(inpaint_telea(&IMG, &MASK, 6, 7, 1, 1.0, TeleaMode::OpenCv, &mut ws, &mut out[..41])),
+            Error::Shape { name: "out", .. }
+        ));
+        assert!(matches!(
+            e(inpaint_telea(&IMG, &MASK, 6, 7, 2, 1.0, TeleaMode::OpenCv, &mut ws, &mut out)),
+            Error::InvalidArgument { name: "image", .. }
+        ));
+        assert!(matches!(
+            e(inpaint_telea(&IMG, &MASK, 6, 7, 1, -1.0, TeleaMode::Fast, &mut ws, &mut out)),
+            Error::InvalidArgument { name: "radius", .. }
+        ));
+        assert!(matches!(
+            e(inpaint_telea::<u8>(&[], &[], 0, 7, 1, 1.0, TeleaMode::Fast, &mut ws, &mut [])),
+            Error::Shape { name: "image", .. }
+        ));
     }
 
     #[test]
@@ -1066,7 +1084,11 @@ mod tests {
         let far = (N_BUCKETS as f32) * BUCKET_WIDTH;
         let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| q.push(2, far)));
         let msg = r.expect_err("a push a full ring ahead must panic");
-        assert!(msg.downcast_ref::<String>().is_some_and(|m| m.contains("the queue order would be wrong")), "{:?}", msg.downcast_ref::<String>());
+        assert!(
+            msg.downcast_ref::<String>().is_some_and(|m| m.contains("the queue order would be wrong")),
+            "{:?}",
+            msg.downcast_ref::<String>()
+        );
         let mut q = ExactQueue::default();
         let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| q.push(0, -1.0)));
         assert!(r.is_err(), "a negative arrival time must panic");

@@ -30,7 +30,12 @@ fn make_type<'py>(py: Python<'py>, name: &str, doc: &str, bases: Bound<'py, PyTu
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     let base = BASE.get_or_try_init(py, || {
-        make_type(py, "FastObstacleError", "Base class of every error fastobstacle raises.", PyTuple::new(py, [py.get_type::<PyException>()])?)
+        make_type(
+            py,
+            "FastObstacleError",
+            "Base class of every error fastobstacle raises.",
+            PyTuple::new(py, [py.get_type::<PyException>()])?,
+        )
     })?;
     let invalid = INVALID.get_or_try_init(py, || {
         make_type(

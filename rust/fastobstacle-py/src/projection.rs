@@ -10,8 +10,8 @@ use numpy::{PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::arrays::{c_slice, shape2, zeros2};
 use crate::args::size_arg;
+use crate::arrays::{c_slice, shape2, zeros2};
 use crate::errors::{invalid, run_detached};
 use crate::scratch;
 
@@ -125,7 +125,12 @@ pub fn project_points<'py>(
 /// uint8 (H, W): 1 where a sample (non-zero `sample_mask`) lies within `radius` in `shape`, else 0.
 #[pyfunction]
 #[pyo3(signature = (sample_mask, radius, shape="square"))]
-pub fn near_samples_mask<'py>(py: Python<'py>, sample_mask: PyReadonlyArray2<'py, u8>, radius: &Bound<'py, PyAny>, shape: &str) -> PyResult<Bound<'py, PyArray2<u8>>> {
+pub fn near_samples_mask<'py>(
+    py: Python<'py>,
+    sample_mask: PyReadonlyArray2<'py, u8>,
+    radius: &Bound<'py, PyAny>,
+    shape: &str,
+) -> PyResult<Bound<'py, PyArray2<u8>>> {
     let radius = size_arg(py, "radius", radius)?;
     let shape = parse_shape(py, shape)?;
     let (rows, cols) = shape2(&sample_mask);
@@ -187,7 +192,12 @@ pub fn keep_near_samples<'py>(
 /// Nearest-sample fill of `sparse` where `sample_mask` marks the samples; `empty` everywhere if none.
 #[pyfunction]
 #[pyo3(signature = (sparse, sample_mask, empty=0.0))]
-pub fn nearest_fill<'py>(py: Python<'py>, sparse: &Bound<'py, PyAny>, sample_mask: PyReadonlyArray2<'py, u8>, empty: f64) -> PyResult<Bound<'py, PyAny>> {
+pub fn nearest_fill<'py>(
+    py: Python<'py>,
+    sparse: &Bound<'py, PyAny>,
+    sample_mask: PyReadonlyArray2<'py, u8>,
+    empty: f64,
+) -> PyResult<Bound<'py, PyAny>> {
     let m = c_slice(py, "sample_mask", &sample_mask)?;
     if shape2(&sample_mask) != (sparse.getattr("shape")?.extract::<(usize, usize)>().unwrap_or((usize::MAX, 0))) {
         return Err(invalid(py, "sample_mask: must have the shape of sparse"));

@@ -54,7 +54,12 @@ pub fn normalize_depth<'py>(
 
 /// uint8 bilinear resize, bit-exact with `cv2.resize(src, (out_cols, out_rows), INTER_LINEAR)`.
 #[pyfunction]
-pub fn resize_bilinear_u8<'py>(py: Python<'py>, src: PyReadonlyArray2<'py, u8>, out_rows: &Bound<'py, PyAny>, out_cols: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<u8>>> {
+pub fn resize_bilinear_u8<'py>(
+    py: Python<'py>,
+    src: PyReadonlyArray2<'py, u8>,
+    out_rows: &Bound<'py, PyAny>,
+    out_cols: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArray2<u8>>> {
     let (out_rows, out_cols) = (size_arg(py, "out_rows", out_rows)?, size_arg(py, "out_cols", out_cols)?);
     let (rows, cols) = shape2(&src);
     let s = c_slice(py, "src", &src)?;

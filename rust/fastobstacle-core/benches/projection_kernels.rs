@@ -23,7 +23,12 @@ fn scan(n: usize) -> Vec<f32> {
         let el = (-24.8 + ring * (26.8 / 63.0)).to_radians();
         let az = (g.unit() * 2.0 - 1.0) * std::f64::consts::PI;
         let r = if el < -0.02 { (1.73 / (-el).sin()).min(80.0) } else { 5.0 + 75.0 * g.unit() };
-        out.extend_from_slice(&[(r * el.cos() * az.cos()) as f32, (r * el.cos() * az.sin()) as f32, (r * el.sin()) as f32, g.unit() as f32]);
+        out.extend_from_slice(&[
+            (r * el.cos() * az.cos()) as f32,
+            (r * el.cos() * az.sin()) as f32,
+            (r * el.sin()) as f32,
+            g.unit() as f32,
+        ]);
     }
     out
 }
@@ -43,13 +48,32 @@ fn benches(c: &mut Criterion) {
             let mut index = vec![0i64; cam.pixels()];
             c.bench_function(&format!("project {n} pts -> {name}"), |b| {
                 b.iter(|| {
-                    project_points(black_box(&pts), 4, &t, &cam, Rounding::Nearest, 0.0, &mut scratch, ProjectionOut { depth: &mut depth, index: None }).unwrap()
+                    project_points(
+                        black_box(&pts),
+                        4,
+                        &t,
+                        &cam,
+                        Rounding::Nearest,
+                        0.0,
+                        &mut scratch,
+                        ProjectionOut { depth: &mut depth, index: None },
+                    )
+                    .unwrap()
                 })
             });
             c.bench_function(&format!("project {n} pts -> {name} +index"), |b| {
                 b.iter(|| {
-                    project_points(black_box(&pts), 4, &t, &cam, Rounding::Nearest, 0.0, &mut scratch, ProjectionOut { depth: &mut depth, index: Some(&mut index) })
-                        .unwrap()
+                    project_points(
+                        black_box(&pts),
+                        4,
+                        &t,
+                        &cam,
+                        Rounding::Nearest,
+                        0.0,
+                        &mut scratch,
+                        ProjectionOut { depth: &mut depth, index: Some(&mut index) },
+                    )
+                    .unwrap()
                 })
             });
         }
@@ -65,7 +89,9 @@ fn benches(c: &mut Criterion) {
             b.iter(|| keep_near_samples(black_box(&dense), &mask, rows, cols, 3, shape, -1.0, &mut out).unwrap())
         });
     }
-    c.bench_function("nearest_sample_fill 1242x375", |b| b.iter(|| nearest_sample_fill(black_box(&dense), &mask, rows, cols, 0.0, &mut out).unwrap()));
+    c.bench_function("nearest_sample_fill 1242x375", |b| {
+        b.iter(|| nearest_sample_fill(black_box(&dense), &mask, rows, cols, 0.0, &mut out).unwrap())
+    });
 }
 
 criterion_group!(projection_kernels, benches);

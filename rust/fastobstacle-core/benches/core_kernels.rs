@@ -13,7 +13,11 @@ fn depth_map(rows: usize, cols: usize) -> Vec<f32> {
     (0..rows * cols)
         .map(|i| {
             let (r, c) = ((i / cols) as f32 / rows as f32, (i % cols) as f32 / cols as f32);
-            if (0.3..0.7).contains(&r) && (0.35..0.65).contains(&c) { 1.2 } else { 2.0 + 6.0 * (1.0 - r) + 0.5 * (c * 9.0).sin() }
+            if (0.3..0.7).contains(&r) && (0.35..0.65).contains(&c) {
+                1.2
+            } else {
+                2.0 + 6.0 * (1.0 - r) + 0.5 * (c * 9.0).sin()
+            }
         })
         .collect()
 }
@@ -54,7 +58,8 @@ fn benches(c: &mut Criterion) {
         let mut ws = Workspace::new();
         let (mut g, mut l, mut f) = (vec![0u8; 4800], vec![0i32; 4800], vec![0u8; 4800]);
         b.iter(|| {
-            detect(Depth::F32(black_box(&depth)), 240, 320, &p, &mut ws, FrameBuffers { grid: &mut g, labels: &mut l, foreground: &mut f }).unwrap()
+            detect(Depth::F32(black_box(&depth)), 240, 320, &p, &mut ws, FrameBuffers { grid: &mut g, labels: &mut l, foreground: &mut f })
+                .unwrap()
         })
     });
 }
