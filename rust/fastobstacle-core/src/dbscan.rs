@@ -284,8 +284,8 @@ mod tests {
             (0..n).map(|i| [(i / cols) as f64 * p.coord_scale.0, (i % cols) as f64 * p.coord_scale.1, values[i] * p.value_scale]).collect();
         let near = |a: usize, b: usize| {
             let mut t = 0.0;
-            for k in 0..3 {
-                let d = feat[a][k] - feat[b][k];
+            for (x, y) in feat[a].iter().zip(&feat[b]) {
+                let d = x - y;
                 t += d * d;
             }
             t <= p.eps * p.eps

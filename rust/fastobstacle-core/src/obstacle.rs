@@ -255,7 +255,7 @@ mod tests {
         let (s, fg) = run(&scene(1.0), 240, 320, &ObstacleParams::reference());
         assert!(s.obstacle, "{s:?}");
         assert!(s.roi_fraction > 0.9);
-        assert!(fg.iter().any(|&f| f == 1));
+        assert!(fg.contains(&1));
     }
 
     #[test]

@@ -2,6 +2,9 @@
 //! (dtype dispatch, contiguity) happens in the `fastobstacle` package; everything here hands NumPy memory to
 //! the core without copying and releases the GIL while the core works.
 
+// No unsafe code in the binding; pyo3 and rust-numpy hold the FFI.
+#![deny(unsafe_code)]
+
 mod args;
 mod arrays;
 mod dbscan;
