@@ -273,6 +273,7 @@ pub fn project_points<T: Coord>(
 /// `classify_avx2`, which keeps `classify_dispatch` a sound safe function.
 mod avx2 {
     #[derive(Debug, Clone, Copy)]
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))] // never built off x86-64
     pub(super) struct Avx2(());
 
     impl Avx2 {
