@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use crate::dbscan::{dbscan_grid, DbscanParams, NOISE};
 use crate::error::{check_len, Error, Result};
-use crate::normalize::{normalize_f32, normalize_f64, NormalizeInfo, Normalization};
+use crate::normalize::{normalize_f32, normalize_f64, Normalization, NormalizeInfo};
 use crate::resize::resize_bilinear_u8;
 use crate::roi::{roi_count, Roi};
 
@@ -112,10 +112,16 @@ pub struct FrameBuffers<'a> {
     pub foreground: &'a mut [u8],
 }
 
-/// Reusable scratch space, so that a stream of frames allocates nothing per frame after the first.
+/// Scratch space reused across frames: the normalised full-resolution map (the one buffer the size of the
+/// input) and the per-label statistics. Not everything is reused: DBSCAN allocates its grid-sized
+/// buffers on every call (features, window, neighbour masks; `grid_rows × grid_cols` cells, tiny next to
+/// the input), and the returned [`FrameSummary::clusters`] is a fresh `Vec` per frame.
 #[derive(Default)]
 pub struct Workspace {
     normalized: Vec<u8>,
+    sums: Vec<u64>,
+    sizes: Vec<usize>,
+    is_fg: Vec<bool>,
 }
 
 impl Workspace {
@@ -129,7 +135,14 @@ fn ms_since(t: Instant) -> f64 {
 }
 
 /// Runs Algorithm 1 on one `rows × cols` depth map.
-pub fn detect(depth: Depth<'_>, rows: usize, cols: usize, p: &ObstacleParams, ws: &mut Workspace, out: FrameBuffers<'_>) -> Result<FrameSummary> {
+pub fn detect(
+    depth: Depth<'_>,
+    rows: usize,
+    cols: usize,
+    p: &ObstacleParams,
+    ws: &mut Workspace,
+    out: FrameBuffers<'_>,
+) -> Result<FrameSummary> {
     p.validate()?;
     check_len("depth", depth.len(), rows, cols)?;
     let cells = p.grid_rows * p.grid_cols;
@@ -165,8 +178,11 @@ pub fn detect(depth: Depth<'_>, rows: usize, cols: usize, p: &ObstacleParams, ws
 
     let t0 = Instant::now();
     // Label statistics; slot 0 is noise, slot k + 1 is cluster k.
-    let mut sums = vec![0u64; n_clusters + 1];
-    let mut sizes = vec![0usize; n_clusters + 1];
+    let (sums, sizes, is_fg) = (&mut ws.sums, &mut ws.sizes, &mut ws.is_fg);
+    sums.clear();
+    sums.resize(n_clusters + 1, 0);
+    sizes.clear();
+    sizes.resize(n_clusters + 1, 0);
     for (&l, &v) in out.labels.iter().zip(out.grid.iter()) {
         let slot = (l + 1) as usize;
         sums[slot] += v as u64;
@@ -180,7 +196,8 @@ pub fn detect(depth: Depth<'_>, rows: usize, cols: usize, p: &ObstacleParams, ws
     // Stable: equal means keep label order (noise first). The reference's argsort is unstable.
     clusters.sort_by(|a, b| a.mean_depth.total_cmp(&b.mean_depth));
     let keep = (clusters.len() as f64 * p.cluster_fraction) as usize;
-    let mut is_fg = vec![false; n_clusters + 1];
+    is_fg.clear();
+    is_fg.resize(n_clusters + 1, false);
     for c in clusters.iter_mut().take(keep) {
         if c.mean_depth < p.max_mean_depth {
             c.foreground = true;
@@ -206,7 +223,15 @@ mod tests {
     fn run(depth: &[f32], rows: usize, cols: usize, p: &ObstacleParams) -> (FrameSummary, Vec<u8>) {
         let cells = p.grid_rows * p.grid_cols;
         let (mut g, mut l, mut f) = (vec![0; cells], vec![0; cells], vec![0; cells]);
-        let s = detect(Depth::F32(depth), rows, cols, p, &mut Workspace::new(), FrameBuffers { grid: &mut g, labels: &mut l, foreground: &mut f }).unwrap();
+        let s = detect(
+            Depth::F32(depth),
+            rows,
+            cols,
+            p,
+            &mut Workspace::new(),
+            FrameBuffers { grid: &mut g, labels: &mut l, foreground: &mut f },
+        )
+        .unwrap();
         (s, f)
     }
 
@@ -216,7 +241,11 @@ mod tests {
         (0..rows * cols)
             .map(|i| {
                 let (r, c) = (i / cols, i % cols);
-                if (20..120).contains(&r) && (90..230).contains(&c) { box_depth } else { 8.0 + (c as f32) * 0.001 }
+                if (20..120).contains(&r) && (90..230).contains(&c) {
+                    box_depth
+                } else {
+                    8.0 + (c as f32) * 0.001
+                }
             })
             .collect()
     }
@@ -226,7 +255,7 @@ mod tests {
         let (s, fg) = run(&scene(1.0), 240, 320, &ObstacleParams::reference());
         assert!(s.obstacle, "{s:?}");
         assert!(s.roi_fraction > 0.9);
-        assert!(fg.iter().any(|&f| f == 1));
+        assert!(fg.contains(&1));
     }
 
     #[test]
@@ -238,12 +267,31 @@ mod tests {
     }
 
     #[test]
+    fn a_reused_workspace_gives_the_same_results_as_a_fresh_one() {
+        // Frames with different cluster counts and sizes through one workspace: stale statistics from an
+        // earlier frame would change the foreground or the summary.
+        let p = ObstacleParams::reference();
+        let cells = p.grid_rows * p.grid_cols;
+        let mut ws = Workspace::new();
+        let frames = [scene(1.0), vec![3.0; 240 * 320], scene(5.0), scene(0.5), scene(1.0)];
+        for d in &frames {
+            let (want, want_fg) = run(d, 240, 320, &p);
+            let (mut g, mut l, mut f) = (vec![0; cells], vec![0; cells], vec![0; cells]);
+            let mut got =
+                detect(Depth::F32(d), 240, 320, &p, &mut ws, FrameBuffers { grid: &mut g, labels: &mut l, foreground: &mut f }).unwrap();
+            got.timings = want.timings;
+            assert_eq!((got, f), (want, want_fg));
+        }
+    }
+
+    #[test]
     fn grid_larger_than_input_is_rejected() {
         let p = ObstacleParams::reference();
         let d = vec![1.0f32; 40 * 40];
         let cells = p.grid_rows * p.grid_cols;
         let (mut g, mut l, mut f) = (vec![0; cells], vec![0; cells], vec![0; cells]);
-        let e = detect(Depth::F32(&d), 40, 40, &p, &mut Workspace::new(), FrameBuffers { grid: &mut g, labels: &mut l, foreground: &mut f });
+        let e =
+            detect(Depth::F32(&d), 40, 40, &p, &mut Workspace::new(), FrameBuffers { grid: &mut g, labels: &mut l, foreground: &mut f });
         assert!(matches!(e, Err(Error::InvalidArgument { name: "grid_shape", .. })));
     }
 }
