@@ -63,7 +63,7 @@ class UdpClient:
         s.settimeout(timeout)
         try:
             data, addr = s.recvfrom(65536)
-        except socket.timeout:
+        except TimeoutError:
             return None, None
         return data, addr
 

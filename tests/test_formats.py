@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 import fastobstacle as fo
-from fastobstacle.io.formats import T_OPTICAL_FROM_NED, AirSimLidar, Pose, lidar_points, load_kitti_frame, read_airsim_lidar, read_calib, read_velodyne
+from fastobstacle.io.formats import (T_OPTICAL_FROM_NED, AirSimLidar, Pose, lidar_points, load_kitti_frame, read_airsim_lidar,
+                                     read_calib, read_velodyne)
 
 # Calibration values as the KITTI object benchmark's calib files carry them (drive 2011_09_26).
 P2 = np.array([[7.215377e02, 0.0, 6.095593e02, 4.485728e01],

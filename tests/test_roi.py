@@ -13,8 +13,10 @@ def test_matches_numpy_mean_on_random_masks_and_rois():
     for _ in range(300):
         h, w = int(rng.integers(1, 100)), int(rng.integers(1, 100))
         mask = rng.random((h, w)) < rng.random()
-        r0 = int(rng.integers(0, h)); r1 = int(rng.integers(r0 + 1, h + 1))
-        c0 = int(rng.integers(0, w)); c1 = int(rng.integers(c0 + 1, w + 1))
+        r0 = int(rng.integers(0, h))
+        r1 = int(rng.integers(r0 + 1, h + 1))
+        c0 = int(rng.integers(0, w))
+        c1 = int(rng.integers(c0 + 1, w + 1))
         want = mask[r0:r1, c0:c1].mean()
         assert fo.roi_fraction(mask, (r0, r1, c0, c1)) == pytest.approx(want, abs=1e-15)
         assert fo.roi_fraction(mask.astype(np.uint8) * 7, fo.Roi.cells(r0, r1, c0, c1)) == pytest.approx(want, abs=1e-15)

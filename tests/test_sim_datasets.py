@@ -60,6 +60,7 @@ def test_approach_set_looks_down_the_flight_path_and_is_seeded(tmp_path):
     assert "sim approach" in a.stderr  # the progress bar
     b = run(*args, "--seed", "3", "--out", str(tmp_path / "b"))
     c = run(*args, "--seed", "4", "--out", str(tmp_path / "c"))
+    assert b.returncode == 0 and c.returncode == 0, b.stderr + c.stderr
     da, db, dc = (_digest(tmp_path / k) for k in "abc")
     assert da == db and da["rgb/000000.png"] != dc["rgb/000000.png"]
     from fastobstacle.io.depth_files import find_rgbd_pairs
@@ -68,7 +69,7 @@ def test_approach_set_looks_down_the_flight_path_and_is_seeded(tmp_path):
     assert len(pairs) == 12
     frames = [json.loads(x) for x in (tmp_path / "a" / "frames.jsonl").read_text().splitlines()]
     assert {f["category"] for f in frames} <= set(sim.CATEGORIES)
-    for (rgb_path, depth_path), f in zip(pairs, frames):
+    for (_rgb_path, depth_path), f in zip(pairs, frames):
         depth = cv2.imread(str(depth_path), cv2.IMREAD_UNCHANGED)
         assert depth.dtype == np.uint16 and depth.shape == (48, 64)
         assert depth.min() >= 200   # never closer than min_clearance (0.2 m) to anything

@@ -58,7 +58,7 @@ def mask_cases() -> list[tuple[str, int, int, int, int]]:
             "rows", "cols", "rowscols", "hole", "block", "cross"]
     seed = 0
     for fam in fams:
-        for i, (h, w) in enumerate(sizes[:5] if fam not in ("random50", "corners", "hole") else sizes):
+        for h, w in (sizes[:5] if fam not in ("random50", "corners", "hole") else sizes):
             radius = 1 + seed % 10  # every radius 1..10 with every dtype and most families
             cases.append((fam, h, w, radius, seed))
             seed += 1

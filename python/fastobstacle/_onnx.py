@@ -55,7 +55,7 @@ from dataclasses import dataclass, fields, replace
 from importlib import resources
 from os import PathLike
 from pathlib import Path
-from typing import Any, Union
+from typing import Any
 
 from fastobstacle._core import InvalidInputError
 from fastobstacle.errors import ModelNotFoundError
@@ -99,7 +99,7 @@ PACKAGED: dict[str, str] = {
     "drone-rgbd": "drone-rgbd.onnx",
 }
 
-StrPath = Union[str, PathLike]
+StrPath = str | PathLike
 
 
 # ------------------------------------------------------------------------------------------ the contract

@@ -14,7 +14,7 @@ import logging
 import threading
 import time
 from os import PathLike
-from typing import Any, Union
+from typing import Any
 
 import numpy as np
 
@@ -51,7 +51,7 @@ class SparseToDense:
         return f"SparseToDense(depth_scale={self.depth_scale})"
 
     @classmethod
-    def from_onnx(cls, path: Union[str, PathLike], *, threads: int | None = 2,
+    def from_onnx(cls, path: str | PathLike, *, threads: int | None = 2,
                   providers: list[str] | None = None, depth_scale: float | None = None,
                   spinning: bool = False) -> SparseToDense:
         """Loads a model (:func:`fastobstacle._onnx.session`). ``depth_scale`` defaults to the model's

@@ -27,7 +27,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from os import PathLike
-from typing import Any, Literal, Union
+from typing import Any, Literal
 
 import cv2
 import numpy as np
@@ -209,7 +209,7 @@ class Detector:
         return f"Detector({self.config!r})"
 
     @classmethod
-    def from_onnx(cls, path: Union[str, PathLike, bytes], *, channels: int | None = None,
+    def from_onnx(cls, path: str | PathLike | bytes, *, channels: int | None = None,
                   input_size: int | tuple[int, int] | None = None, output: OutputKind | None = None,
                   conf: float = 0.25, iou: float = 0.45, letterbox: bool | None = None,
                   class_names: Sequence[str] | None = None, multi_label: bool = False,
@@ -284,8 +284,8 @@ class Detector:
         return cls(session, config, contract=c)
 
     @classmethod
-    def from_darknet(cls, cfg: Union[str, PathLike], weights: Union[str, PathLike], *,
-                     names: Union[str, PathLike, Sequence[str], None] = None, **kwargs: Any) -> Detector:
+    def from_darknet(cls, cfg: str | PathLike, weights: str | PathLike, *,
+                     names: str | PathLike | Sequence[str] | None = None, **kwargs: Any) -> Detector:
         """Converts a Darknet model in memory (:func:`fastobstacle.darknet.to_onnx` without the file) and loads
         it; ``kwargs`` go to :meth:`from_onnx` (``letterbox=False`` reproduces Darknet's own resize)."""
         from fastobstacle.detection import darknet

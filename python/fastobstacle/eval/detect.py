@@ -100,7 +100,7 @@ def format_table(results: dict[str, dict[str, Any]]) -> str:
     rows = []
     for kind, r in results.items():
         m, t = r["metrics"], THESIS.get(kind, {})
-        cell = lambda key, v: f"{_fmt(v)} ({_fmt(t[key]) if key in t else '—'})"  # noqa: E731
+        cell = lambda key, v, t=t: f"{_fmt(v)} ({_fmt(t[key]) if key in t else '—'})"  # noqa: E731
         rows.append([r["label"], cell("ap", m["ap"]), cell("precision", m["precision"]), cell("recall", m["recall"]),
                      cell("mean_iou", m["mean_iou"]), f"{_fmt(r['ms_median'], 1)} ({t.get('ms', '—')})"])
     footer = None

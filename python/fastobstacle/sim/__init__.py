@@ -23,16 +23,20 @@ from fastobstacle._extras import ensure
 ensure("mujoco", "fastobstacle.sim")   # before anything else: a clear message instead of a failing import below
 
 from fastobstacle.sim import _gl  # noqa: F401  (must run before anything imports mujoco)
-from fastobstacle.sim.datasets import CATEGORIES, Flight, Trajectory, depth_to_png, fly, make_flight, sparse_depth, write_approach_set, write_depth_set, write_drone_set, write_flights
-from fastobstacle.sim.generate import mover, random_free_pose, random_lights, random_obstacles, random_partition, random_room, random_scene  # noqa: E402
+from fastobstacle.sim.datasets import (CATEGORIES, Flight, Trajectory, depth_to_png, fly, make_flight, sparse_depth,
+                                       write_approach_set, write_depth_set, write_drone_set, write_flights)
+from fastobstacle.sim.generate import (mover, random_free_pose, random_lights, random_obstacles, random_partition,
+                                       random_room, random_scene)  # noqa: E402
 from fastobstacle.sim.geometry import TELLO_HFOV_DEG, CameraConfig, rpy_matrix  # noqa: E402
 from fastobstacle.sim.labels import CorridorLabel, TargetLabel, box_corners, corridor, target_box  # noqa: E402
 from fastobstacle.sim.lidar import Lidar, LidarConfig, LidarScan  # noqa: E402
-from fastobstacle.sim.scene import TARGET_BOX, Light, Obstacle, Opening, Part, Path, Room, Scene, box, build_mjcf, chair, field_test_box, pillar, quadrotor, shelf, table, tall_object, valley, wall
+from fastobstacle.sim.scene import (TARGET_BOX, Light, Obstacle, Opening, Part, Path, Room, Scene, box, build_mjcf,
+                                    chair, field_test_box, pillar, quadrotor, shelf, table, tall_object, valley,
+                                    wall)
 from fastobstacle.sim.world import Frame, Poses, World  # noqa: E402
 
 __all__ = [
-    "CATEGORIES", "TARGET_BOX", "TELLO_HFOV_DEG", "CameraConfig", "CorridorLabel", 
+    "CATEGORIES", "TARGET_BOX", "TELLO_HFOV_DEG", "CameraConfig", "CorridorLabel",
     "Flight", "Frame", "Lidar",
     "LidarConfig", "LidarScan", "Light", "Obstacle", "Opening", "Part", "Path", "Poses", "Room", "Scene",
     "TargetLabel", "Trajectory", "World", "box", "box_corners", "build_mjcf", "chair", "corridor", "depth_to_png",

@@ -274,7 +274,6 @@ def make_flight(category: str, seed: int | np.random.Generator, *, altitude: flo
     lights = random_lights(rng, room)
     collide = bool(rng.random() < 0.5)
     start = (0.4, 0.0, altitude)
-    clear = [(0.4, 0.0, 0.5)]
     obstacles: list = []
     if category == "static":
         # Low enough that even the paper's 75 cm box blocks the corridor when it stands in the path.

@@ -11,7 +11,8 @@ import math
 
 import numpy as np
 
-from fastobstacle.sim.scene import Light, Obstacle, Opening, Part, Path, Room, Scene, box, chair, field_test_box, pillar, quadrotor, shelf, table, tall_object, valley, wall
+from fastobstacle.sim.scene import (Light, Obstacle, Opening, Part, Path, Room, Scene, box, chair, field_test_box,
+                                    pillar, quadrotor, shelf, table, tall_object, valley, wall)
 from fastobstacle.sim.textures import random_spec
 
 

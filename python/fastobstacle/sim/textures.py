@@ -85,7 +85,7 @@ def procedural(kind: str, seed: int, size: int = TEXTURE_SIZE) -> np.ndarray:
     return np.clip(img * 255.0, 0, 255).astype(np.uint8)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _photo_base(name: str, size: int) -> np.ndarray:
     skimage_data = require("skimage.data", "fastobstacle.sim's photo textures", extra="sim")
     # Refuse rather than let scikit-image fetch a file that is not in its package.

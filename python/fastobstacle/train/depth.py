@@ -167,7 +167,7 @@ def train(data: Path | list[Path], out: Path, *, epochs: int = 20, batch: int = 
     rgb, depth = load_pairs(pairs, input_size)
     order = rng.permutation(len(rgb))
     n_val = max(1, int(len(rgb) * val_fraction))
-    val_idx, train_idx = order[:n_val], order[n_val:]
+    train_idx = order[n_val:]   # the first n_val are held out
     x_all = torch.from_numpy(rgb).permute(0, 3, 1, 2).contiguous()  # uint8, converted per batch
     y_all = torch.from_numpy(np.where(np.isfinite(depth), to_target(np.nan_to_num(depth, nan=1.0)), np.nan))[:, None]
 
@@ -206,9 +206,11 @@ def train(data: Path | list[Path], out: Path, *, epochs: int = 20, batch: int = 
         print(f"epoch {epoch + 1}/{epochs}: train loss {history[-1]:.4f}")
         if checkpoint:
             # A usable model after every epoch: long CPU runs can be stopped and still leave one.
-            _save(model, out, data, pairs, train_idx, n_val, epoch + 1, batch, lr, seed, width, time.time() - t_start, history, init, input_size, l1_weight)
+            _save(model, out, data, pairs, train_idx, n_val, epoch + 1, batch, lr, seed, width, time.time() - t_start,
+                  history, init, input_size, l1_weight)
             model.train()
-    return _save(model, out, data, pairs, train_idx, n_val, epochs, batch, lr, seed, width, time.time() - t_start, history, init, input_size, l1_weight)
+    return _save(model, out, data, pairs, train_idx, n_val, epochs, batch, lr, seed, width, time.time() - t_start,
+                 history, init, input_size, l1_weight)
 
 
 def _save(model, out: Path, data, pairs, train_idx, n_val, epochs, batch, lr, seed, width, wall, history, init=None,

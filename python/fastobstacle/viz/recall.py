@@ -51,7 +51,7 @@ def recall_plot(results: dict[str, dict[str, Any]], *, size: tuple[int, int] = (
     y0 = top + ph // 2 - rot.shape[0] // 2
     img[y0:y0 + rot.shape[0], 5:5 + rot.shape[1]] = rot
     cv2.putText(img, "Recall vs distance (conf 0.2, IoU 0.5)", (left, 25), font, 0.6, (0, 0, 0), 1, cv2.LINE_AA)
-    for i, (kind, r) in enumerate(results.items()):
+    for i, r in enumerate(results.values()):
         colour = _COLOURS[i % len(_COLOURS)]
         pts = [px((b["min_m"] + b["max_m"]) / 2, b["recall"]) for b in r["recall_by_distance"]
                if not math.isnan(b["recall"])]

@@ -20,8 +20,11 @@ weights needs only NumPy.
 
 from __future__ import annotations
 
-from fastobstacle.detection.darknet.cfg import StrPath, ACTIVATIONS, SUPPORTED_LAYERS, OPSET, META_FORMAT, META_BOXES, META_NAMES, Section, parse_cfg, Layer, Network, parse_network
-from fastobstacle.detection.darknet.weights import ConvWeights, DarknetWeights, header_size, read_weights, write_weights, DARKNET_BN_EPS, fuse_batchnorm
+from fastobstacle.detection.darknet.cfg import (StrPath, ACTIVATIONS, SUPPORTED_LAYERS, OPSET, META_FORMAT,
+                                                META_BOXES, META_NAMES, Section, parse_cfg, Layer, Network,
+                                                parse_network)
+from fastobstacle.detection.darknet.weights import (ConvWeights, DarknetWeights, header_size, read_weights,
+                                                    write_weights, DARKNET_BN_EPS, fuse_batchnorm)
 from fastobstacle.detection.darknet.export import build_onnx, darknet_contract, read_names, to_onnx, to_opencv_layout
 
 __all__ = [
