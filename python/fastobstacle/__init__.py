@@ -22,7 +22,7 @@ Quick tour::
     cam = fo.Pinhole.from_fov(90, 640, 480)
     sparse = fo.project_points(points, T_cam_from_points, cam)     # LiDAR → sparse depth, z-buffered
     dense = fo.densify(sparse, "telea", radius=1)                   # or "nearest", "telea_filtered", "none"
-    x = fo.rgbd(rgb, dense, max_depth=80.0)                         # (H, W, 4) uint8 for a 4-channel detector
+    x = fo.rgbd(rgb, dense)                                         # (H, W, 4) uint8, depth coded over 0–20 m
     dense = fo.inpaint_telea(sparse, sparse == 0, 1)          # == cv2.inpaint(..., INPAINT_TELEA)
     dense = fo.densify(sparse, "s2d", rgb=rgb)                # the shipped Sparse-to-Dense CNN
     x = fo.drones.make_input("inpaint", rgb, sparse)          # one of the thesis's five detector inputs
