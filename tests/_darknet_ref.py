@@ -1,5 +1,5 @@
 """An independent, plain NumPy forward pass of a Darknet YOLO network, written from Darknet's definitions, for
-checking the ONNX graphs :mod:`fastobstacle.darknet` builds. It parses nothing itself beyond the cfg's
+checking the ONNX graphs :mod:`fastobstacle.detection.darknet` builds. It parses nothing itself beyond the cfg's
 key=value lines and computes in float64. Also a writer of Darknet weights files that does not use the library.
 """
 

@@ -1,4 +1,4 @@
-"""fastobstacle.detection_metrics on hand-built cases whose every number is worked out in the comments."""
+"""fastobstacle.detection.metrics on hand-built cases whose every number is worked out in the comments."""
 
 from __future__ import annotations
 

@@ -294,7 +294,7 @@ def test_detect_drones_cli_bad_models_argument(tmp_path, capsys):
 
 
 def test_shipped_sample_is_what_the_generator_makes(tmp_path):
-    # `python -m fastobstacle.samples drones` remakes the shipped file: same LiDAR points, boxes and distances
+    # `fastobstacle dev samples drones` remakes the shipped file: same LiDAR points, boxes and distances
     # (exact: ray casts), images within rendering noise (the GL back end may differ between machines)
     pytest.importorskip("mujoco")
     from fastobstacle.sim.samples import make_drone_frames

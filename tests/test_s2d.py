@@ -1,4 +1,4 @@
-"""The shipped Sparse-to-Dense network (fastobstacle.s2d) and densify's "s2d" methods."""
+"""The shipped Sparse-to-Dense network (fastobstacle.depth.s2d) and densify's "s2d" methods."""
 
 from __future__ import annotations
 

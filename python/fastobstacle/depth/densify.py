@@ -143,9 +143,9 @@ def densify(
           with ``cv2.inpaint``; ``"fast"``).
         - ``"telea_filtered"`` / ``"nearest_filtered"``: the same, then :func:`keep_near_samples` with
           ``filter_radius``, ``filter_shape`` and ``fill`` (thesis: 3, unstated shape, −1.0).
-        - ``"s2d"`` / ``"s2d_filtered"``: the Sparse-to-Dense CNN (:mod:`fastobstacle.s2d`) on ``rgb`` (H, W, 3)
+        - ``"s2d"`` / ``"s2d_filtered"``: the Sparse-to-Dense CNN (:mod:`fastobstacle.depth.s2d`) on ``rgb`` (H, W, 3)
           uint8 in **RGB** order and the samples, then for ``_filtered`` the same filter. ``model`` is a
-          :class:`~fastobstacle.s2d.SparseToDense`; default the shipped one (loaded once).
+          :class:`~fastobstacle.depth.s2d.SparseToDense`; default the shipped one (loaded once).
 
     Args:
         sparse: (H, W) float32/float64 sparse depth, e.g. from :func:`project_points`.
@@ -176,7 +176,7 @@ def densify(
 
         net = s2d.default_model() if model is None else model
         if not isinstance(net, s2d.SparseToDense):
-            raise TypeError(f"model: expected a fastobstacle.s2d.SparseToDense, got {type(net).__name__}")
+            raise TypeError(f"model: expected a fastobstacle.depth.s2d.SparseToDense, got {type(net).__name__}")
         dense = net.predict(rgb, d32, m.view(np.bool_))
     else:
         dense = _telea(d32, np.ascontiguousarray(1 - m), r, mode)

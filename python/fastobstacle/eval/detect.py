@@ -2,7 +2,7 @@
 
 For each of the five inputs (:data:`fastobstacle.drones.INPUTS`), every frame of a simulated drone set goes the
 whole path — LiDAR points projected into the camera (``fastobstacle.project_points``), densified, stacked with
-the RGB, detected — and the boxes are scored with :mod:`fastobstacle.detection_metrics`: precision and recall
+the RGB, detected — and the boxes are scored with :mod:`fastobstacle.detection.metrics`: precision and recall
 at conf 0.2 and IoU 0.5, mean IoU of the matches, milliseconds per frame, recall against the target's distance
 (drawn with OpenCV), and all-point AP over *every* detection down to ``ap_conf`` (0.001, standard practice: the
 detectors must be built with a threshold that low). AP truncated at ``conf`` — how the thesis's tables compute

@@ -55,7 +55,7 @@ def iter_depth(paths: list[str | Path], *, png_scale: float = 1000.0) -> Iterato
 
 
 def load_sequence(path: str | Path) -> np.ndarray:
-    """A depth sequence saved by :func:`fastobstacle.samples.save_sequence`: float32 metres, (N, H, W)."""
+    """A depth sequence saved by :func:`fastobstacle.io.samples.save_sequence`: float32 metres, (N, H, W)."""
     with np.load(path, allow_pickle=False) as z:
         if "depth_mm" in z:
             return z["depth_mm"].astype(np.float32) / np.float32(1000.0)

@@ -141,7 +141,7 @@ def write_approach_set(out: str | Path, *, count: int = 64, seed: int = 0, camer
     A random-pose set (:func:`write_depth_set`) rarely holds the view that matters for collision avoidance, a
     box or wall filling the centre a metre ahead; this set is mostly that view. Flights come from
     ``split_rng(seed, "approach")`` generators, never from integer seeds, so they never repeat the flights of
-    ``fly --sim`` (integer seeds) or ``eval flights`` and ``sim flights`` (integers drawn per category).
+    ``fly sim`` (integer seeds) or ``eval flights`` and ``sim flights`` (integers drawn per category).
     Each view jitters the flight's pose (±0.3 m across, ±0.1 m up, ±0.3 rad yaw, ±0.1 rad pitch) and, for
     moving obstacles, the time. Layout: ``out/rgb/NNNNNN.png``, ``out/depth/NNNNNN.png`` (uint16 mm),
     ``out/frames.jsonl`` and ``out/meta.json``, readable by ``find_rgbd_pairs``. Returns ``meta.json``'s contents."""

@@ -150,7 +150,7 @@ class Obstacle:
 @dataclass(frozen=True)
 class Room:
     """The inside of a room. :meth:`lab` is the paper's 7.2 m lab (SPEC §8 gives 7.2 × 2 × 4 m; like
-    :mod:`fastobstacle.samples` this reads it as 7.2 m long, 4 m wide, 2 m high)."""
+    :mod:`fastobstacle.io.samples` this reads it as 7.2 m long, 4 m wide, 2 m high)."""
 
     length: float = 7.2
     width: float = 4.0

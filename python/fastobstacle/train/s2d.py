@@ -1,5 +1,5 @@
 """Trains the shipped Sparse-to-Dense network: RGB + sparse LiDAR depth → dense depth (SPEC §5), exported to
-ONNX for :mod:`fastobstacle.s2d`.
+ONNX for :mod:`fastobstacle.depth.s2d`.
 
     python -m fastobstacle.train.s2d --data DIR --out python/fastobstacle/models/s2d.onnx
 
@@ -90,7 +90,7 @@ def load_set(data: Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def make_input(rgb: np.ndarray, sparse: np.ndarray) -> np.ndarray:
-    """NumPy twin of what :mod:`fastobstacle.s2d` feeds the exported model: [B, 5, H, W] float32."""
+    """NumPy twin of what :mod:`fastobstacle.depth.s2d` feeds the exported model: [B, 5, H, W] float32."""
     mask = (sparse > 0).astype(np.float32)
     x = np.concatenate([rgb.astype(np.float32).transpose(0, 3, 1, 2) / 255.0,
                         (sparse / DEPTH_SCALE)[:, None], mask[:, None]], axis=1)

@@ -129,7 +129,7 @@ class AirSimLidar:
         """4×4 chain into the optical frame of the camera at ``camera_pose`` (world NED):
         ``T_OPTICAL_FROM_NED · camera_pose⁻¹ · T_world_from_points``."""
         if not isinstance(camera_pose, Pose):
-            raise TypeError(f"camera_pose: expected a fastobstacle.formats.Pose, got {type(camera_pose).__name__}")
+            raise TypeError(f"camera_pose: expected a fastobstacle.io.formats.Pose, got {type(camera_pose).__name__}")
         return compose(T_OPTICAL_FROM_NED, invert_rigid(camera_pose.matrix()), self.T_world_from_points())
 
 
