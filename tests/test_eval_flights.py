@@ -83,3 +83,17 @@ def test_the_motion_mode_flags_at_least_what_the_model_flags():
         assert fused["frames"] == alone["frames"]
         assert (fused["detected_events"] > 0) >= (alone["detected_events"] > 0)
     assert "model+motion-path" in ef.DEFAULT_MODES
+
+
+def test_eval_flights_does_not_import_the_runtime():
+    """The 0.5 s rule lives with obstacle detection (fastobstacle.obstacles.debounce): the offline benchmark
+    needs nothing of the flying runtime."""
+    import subprocess
+    import sys
+
+    code = ("import sys, fastobstacle.eval.flights as ef; from fastobstacle.obstacles.debounce import debounce_events; "
+            "assert ef.debounce_events is debounce_events; "
+            "print(sorted(m for m in sys.modules if m.startswith('fastobstacle.runtime')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"

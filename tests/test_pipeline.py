@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from fastobstacle import InvalidInputError
-from fastobstacle.runtime.pipeline.debounce import DebounceConfig, Debouncer, debounce_events
+from fastobstacle.obstacles.debounce import DebounceConfig, Debouncer, debounce_events
 from fastobstacle.runtime.pipeline.mailbox import LatestFrame
 from fastobstacle.runtime.pipeline.loop import Pipeline
 from fastobstacle.runtime.pipeline.safety import SafetyConfig, SafetyPolicy
@@ -290,10 +290,16 @@ def test_pipeline_validates_its_arguments():
     ctl = RecordingController()
     with pytest.raises(InvalidInputError, match="control_hz"):
         Pipeline(iter(()), lambda f: (False, 0), ctl, lambda t: (0, 0, 0, 0), control_hz=0)
-    with pytest.raises(InvalidInputError, match="controller"):
+    with pytest.raises(TypeError, match="controller"):   # wrong types are TypeErrors, bad values InvalidInputError
         Pipeline(iter(()), lambda f: (False, 0), object(), lambda t: (0, 0, 0, 0))
-    with pytest.raises(InvalidInputError, match="perceive"):
+    with pytest.raises(TypeError, match="perceive"):
         Pipeline(iter(()), None, ctl, lambda t: (0, 0, 0, 0))
+    with pytest.raises(TypeError, match="pilot"):
+        Pipeline(iter(()), lambda f: (False, 0), ctl, "forward")
+    with pytest.raises(TypeError, match="history"):
+        Pipeline(iter(()), lambda f: (False, 0), ctl, lambda t: (0, 0, 0, 0), history=True)
+    with pytest.raises(TypeError, match="safety"):
+        Pipeline(iter(()), lambda f: (False, 0), ctl, lambda t: (0, 0, 0, 0), safety={"on_obstacle": "land"})
     with pytest.raises(InvalidInputError, match="history"):
         Pipeline(iter(()), lambda f: (False, 0), ctl, lambda t: (0, 0, 0, 0), history=0)
 

@@ -141,7 +141,7 @@ def _event(link, kind):
 
 
 def test_state_loss_is_detected_and_recovery_reported(fake, caplog):
-    caplog.set_level(logging.INFO, logger="fastobstacle.tello")
+    caplog.set_level(logging.INFO, logger="fastobstacle.runtime.tello.link")
     seen = []
     link = TelloLink(link_config(fake), on_event=seen.append).connect()
     try:
@@ -211,7 +211,7 @@ def test_lost_replies_fail_connect_with_a_clear_error(fake):
 
 
 def test_video_freeze_is_reported_as_stale_and_recovers(fake, link, caplog):
-    caplog.set_level(logging.INFO, logger="fastobstacle.tello")
+    caplog.set_level(logging.INFO, logger="fastobstacle.runtime.tello.link")
     link.streamon()
     frame = link.frame()
     assert frame.shape == (240, 320, 3)
@@ -289,7 +289,7 @@ def test_exit_without_close_lands_and_does_not_hang(fake):
     # A script that takes off, streams and just ends: djitellopy's own __del__ would wait 7 s per try for
     # replies at interpreter exit; the link's atexit handler lands once, bounded, and exits.
     script = textwrap.dedent(f"""
-        from fastobstacle.tello import TelloLink, TelloLinkConfig
+        from fastobstacle.runtime.tello.link import TelloLink, TelloLinkConfig
         link = TelloLink(TelloLinkConfig(host="127.0.0.1", command_port={fake.command_port},
                                          state_port={fake.config.state_port}, video_port={fake.config.video_port}))
         link.connect()
@@ -320,3 +320,23 @@ def test_config_errors_name_the_argument():
         TelloLinkConfig(state_timeout_s=0)
     with pytest.raises(TypeError, match="config"):
         TelloLink("192.168.10.1")
+
+
+def test_one_exception_hierarchy():
+    import fastobstacle as fo
+    from fastobstacle import errors
+    from fastobstacle.runtime.tello import link as link_module
+
+    assert link_module.TelloLinkError is errors.TelloLinkError is fo.TelloLinkError
+    assert link_module.TelloCommandError is errors.TelloCommandError and link_module.TelloTimeout is errors.TelloTimeout
+    for cls in (errors.TelloLinkError, errors.TelloCommandError, errors.TelloTimeout):
+        assert issubclass(cls, errors.FastObstacleError) and issubclass(cls, RuntimeError)
+    # Wrong types are TypeErrors, bad values InvalidInputErrors (ValueErrors), naming the argument.
+    with pytest.raises(TypeError, match="retry_count"):
+        TelloLinkConfig(retry_count=True)
+    with pytest.raises(fo.InvalidInputError, match="retry_count"):
+        TelloLinkConfig(retry_count=0)
+    with pytest.raises(TypeError, match="keepalive_command"):
+        TelloLinkConfig(keepalive_command=None)
+    with pytest.raises(fo.InvalidInputError, match="forward_back"):
+        clamp_rc(float("inf"), "forward_back")

@@ -73,7 +73,74 @@ def as_int(value: object, name: str) -> int:
     return int(value)
 
 
-# --- scalars of the runtime (ports, addresses, durations) -------------------------------------------------
+# --- scalars (counts, numbers, probabilities, ports, addresses, durations) ---------------------------------
+#
+# The one rule everywhere: a wrong *type* (a bool, a string, None where a number belongs) raises ``TypeError``,
+# a value out of range raises :class:`~fastobstacle.InvalidInputError` (a ``ValueError``); both name the argument.
+
+
+def check_int(value: object, name: str, *, min: int | None = None, max: int | None = None) -> int:
+    """An integer (Python or NumPy, never a bool) in ``min..max`` (inclusive, either side optional)."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"{name}: expected an integer, got {value!r}")
+    v = int(value)
+    if (min is not None and v < min) or (max is not None and v > max):
+        if max is None:
+            want = f"an integer ≥ {min}"
+        elif min is None:
+            want = f"an integer ≤ {max}"
+        else:
+            want = f"an integer in {min}..{max}"
+        raise InvalidInputError(f"{name}: expected {want}, got {value!r}")
+    return v
+
+
+def check_number(value: object, name: str, *, min: float | None = None, max: float | None = None,
+                 min_open: bool = False, max_open: bool = False, allow_inf: bool = False) -> float:
+    """A real number (Python or NumPy, never a bool) as a ``float``, finite unless ``allow_inf`` (NaN never),
+    within ``[min, max]`` — ``min_open`` / ``max_open`` exclude the bound itself (``min=0, min_open=True``: > 0)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name}: expected a number, got {value!r}")
+    v = float(value)
+    lo_ok = min is None or (v > min if min_open else v >= min)
+    hi_ok = max is None or (v < max if max_open else v <= max)
+    if math.isnan(v) or (math.isinf(v) and not allow_inf) or not (lo_ok and hi_ok):
+        parts = []
+        if min is not None:
+            parts.append(f"{'>' if min_open else '≥'} {min}")
+        if max is not None:
+            parts.append(f"{'<' if max_open else '≤'} {max}")
+        kind = "a number" if allow_inf else "a finite number"
+        raise InvalidInputError(f"{name}: must be {kind}{' ' + ' and '.join(parts) if parts else ''}, got {value!r}")
+    return v
+
+
+def check_probability(value: object, name: str) -> float:
+    """A probability: a number in [0, 1]."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name}: expected a probability in [0, 1], got {value!r}")
+    v = float(value)
+    if not 0.0 <= v <= 1.0:   # NaN fails too
+        raise InvalidInputError(f"{name}: expected a probability in [0, 1], got {value!r}")
+    return v
+
+
+def check_bool(value: object, name: str) -> bool:
+    """A ``bool`` (or NumPy bool), nothing that merely converts to one."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{name}: expected a bool, got {value!r}")
+    return bool(value)
+
+
+def check_callable(value: object, name: str, what: str) -> None:
+    """A callable; ``what`` says what it should be (``"a callable t -> (lr, fb, ud, yaw)"``)."""
+    if not callable(value):
+        raise TypeError(f"{name}: expected {what}, got {type(value).__name__}")
+
+
+def check_instance(value: object, name: str, cls: type) -> None:
+    if not isinstance(value, cls):
+        raise TypeError(f"{name}: expected a {cls.__name__}, got {type(value).__name__}")
 
 
 def check_host(value: object, name: str) -> str:

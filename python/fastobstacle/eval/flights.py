@@ -6,7 +6,7 @@ Flights come from :func:`fastobstacle.sim.make_flight` in SPEC §8's counts — 
 them. Each is rendered frame by frame along its trajectory (no UDP: this is offline) with the ground truth of
 :func:`fastobstacle.sim.corridor` (an obstacle in the 0.6 × 0.4 m corridor within 1.5 m).
 
-Every mode turns each frame into a raw decision; :func:`fastobstacle.pipeline.debounce_events` applies the
+Every mode turns each frame into a raw decision; :func:`fastobstacle.obstacles.debounce.debounce_events` applies the
 0.5 s rule; then one verdict per flight, as in the paper: *correct* only if every potential collision (every
 run of ground-truth frames) was flagged — a detection event overlapping it, give or take ``tolerance_s`` —
 and nothing was falsely flagged (a detection event overlapping no ground-truth run, with the same slack). A
@@ -30,10 +30,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from fastobstacle._core import InvalidInputError
+from fastobstacle._validate import check_int, check_number
 from fastobstacle.obstacles.config import obstacle_config
 from fastobstacle.obstacles.algorithm1 import ObstacleDetector
 from fastobstacle.obstacles.parallax import MotionParallax, ParallaxConfig
-from fastobstacle.runtime.pipeline.debounce import debounce_events
+from fastobstacle.obstacles.debounce import debounce_events
 
 log = logging.getLogger(__name__)
 
@@ -93,8 +94,7 @@ def flight_plan(counts: dict[str, int] | None = None, *, seed: int = 0, limit: i
     for c, n in counts.items():
         if c not in CATEGORIES:
             raise InvalidInputError(f"counts: {c!r} is not one of {CATEGORIES}")
-        if isinstance(n, bool) or not isinstance(n, int) or n < 0:
-            raise InvalidInputError(f"counts[{c!r}]: expected an integer ≥ 0, got {n!r}")
+        check_int(n, f"counts[{c!r}]", min=0)
     per: dict[str, list[tuple[str, int, int]]] = {}
     for c, n in counts.items():
         rng = split_rng(seed, c)
@@ -105,8 +105,7 @@ def flight_plan(counts: dict[str, int] | None = None, *, seed: int = 0, limit: i
         plan.extend(v[k] for v in per.values() if k < len(v))
         k += 1
     if limit is not None:
-        if isinstance(limit, bool) or not isinstance(limit, int) or limit < 1:
-            raise InvalidInputError(f"limit: expected an integer ≥ 1, got {limit!r}")
+        check_int(limit, "limit", min=1)
         plan = plan[:limit]
     return plan
 
@@ -123,8 +122,7 @@ def evaluate_flights(plan: list[tuple[str, int, int]], *, modes: tuple[str, ...]
         if src not in SOURCES:
             raise InvalidInputError(f"modes: {m!r} must start with 'model-', 'model+motion-' or 'oracle-'")
         obstacle_config(preset)   # names the preset if it is wrong
-    if not (math.isfinite(fps) and fps > 0):
-        raise InvalidInputError(f"fps: must be a finite number > 0, got {fps!r}")
+    check_number(fps, "fps", min=0, min_open=True)
     camera = sim.CameraConfig(width, height)
     model = DepthModel.default(threads=threads) if any(m.startswith("model") for m in modes) else None
     motion = any(m.startswith("model+motion-") for m in modes)

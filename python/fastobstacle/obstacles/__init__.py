@@ -1,5 +1,6 @@
 """Is something in my path? Algorithm 1 (normalise, downscale, DBSCAN, nearest clusters, ROI) with its
-presets, the monocular detector (RGB → depth → Algorithm 1), the motion-parallax cue and their fusion.
+presets, the monocular detector (RGB → depth → Algorithm 1), the motion-parallax cue and their fusion, and the
+paper's 0.5 s temporal rule (:mod:`.debounce`).
 """
 
 from fastobstacle._lazy import attach
@@ -19,6 +20,10 @@ _EXPORTS = {
     "PATH_ROI_THRESHOLD": ".config",
     "obstacle_config": ".config",
     "dbscan": ".dbscan",
+    "debounce": ".debounce",
+    "DebounceConfig": ".debounce",
+    "Debouncer": ".debounce",
+    "debounce_events": ".debounce",
     "dbscan_grid": ".dbscan",
     "fusion": ".fusion",
     "monocular_perception": ".fusion",

@@ -40,7 +40,7 @@ from dataclasses import dataclass, field, replace
 import cv2
 import numpy as np
 
-from fastobstacle._validate import as_int, as_number
+from fastobstacle._validate import as_int, check_number
 from fastobstacle._core import InvalidInputError
 from fastobstacle.geometry.camera import TELLO_HFOV_DEG, Pinhole
 
@@ -108,20 +108,14 @@ class ParallaxConfig:
                      "release_travel_m", "max_rotation_rad", "max_coherence",
                      "corner_quality", "corner_spacing_px", "max_fb_error_px", "min_radius_px", "min_radial_px",
                      "tangential_px"):
-            v = as_number(getattr(self, name), name)
-            if not (math.isfinite(v) and v > 0):
-                raise InvalidInputError(f"{name}: must be a finite number > 0, got {v!r}")
-        v = as_number(self.tangential_ratio, "tangential_ratio")
-        if not (math.isfinite(v) and v >= 0):
-            raise InvalidInputError(f"tangential_ratio: must be a finite number ≥ 0, got {v!r}")
+            check_number(getattr(self, name), name, min=0, min_open=True)
+        check_number(self.tangential_ratio, "tangential_ratio", min=0)
         for name, lo in (("min_points", 1), ("max_corners", 1), ("window_px", 3), ("pyramid_levels", 0)):
             v = as_int(getattr(self, name), name)
             if v < lo:
                 raise InvalidInputError(f"{name}: must be an integer ≥ {lo}, got {v}")
-        if self.corner_quality >= 1:
-            raise InvalidInputError(f"corner_quality: must be in (0, 1), got {self.corner_quality!r}")
-        if self.max_coherence > 1:
-            raise InvalidInputError(f"max_coherence: must be in (0, 1], got {self.max_coherence!r}")
+        check_number(self.corner_quality, "corner_quality", min=0, min_open=True, max=1, max_open=True)
+        check_number(self.max_coherence, "max_coherence", min=0, min_open=True, max=1)
         if self.baseline_m < self.min_baseline_m:
             raise InvalidInputError(f"baseline_m: must be ≥ min_baseline_m ({self.min_baseline_m}), got {self.baseline_m!r}")
 
@@ -245,9 +239,7 @@ def parallax_points(previous: np.ndarray, current: np.ndarray, baseline_m: float
         raise InvalidInputError(f"current: shape {g1.shape} differs from previous {g0.shape}")
     if g1.shape != camera.shape:
         raise InvalidInputError(f"camera: is {camera.width}×{camera.height}, the frames {g1.shape[1]}×{g1.shape[0]}")
-    d = as_number(baseline_m, "baseline_m")
-    if not math.isfinite(d):
-        raise InvalidInputError(f"baseline_m: must be finite, got {d}")
+    d = check_number(baseline_m, "baseline_m")
     if abs(d) < config.min_baseline_m:
         return ParallaxResult.unmeasured(False, d, timings_ms={"total": (time.perf_counter() - t0) * 1e3})
     p0 = cv2.goodFeaturesToTrack(g0, config.max_corners, config.corner_quality, config.corner_spacing_px)
@@ -311,9 +303,7 @@ class MotionParallax:
             raise TypeError(f"config: expected a ParallaxConfig, got {type(config).__name__}")
         if camera is not None and not isinstance(camera, Pinhole):
             raise TypeError(f"camera: expected a fastobstacle.camera.Pinhole, got {type(camera).__name__}")
-        h = as_number(history_s, "history_s")
-        if not (math.isfinite(h) and h > 0):
-            raise InvalidInputError(f"history_s: must be a finite number > 0, got {h}")
+        h = check_number(history_s, "history_s", min=0, min_open=True)
         self.config = config
         self.camera = camera
         self.history_s = h
@@ -332,12 +322,8 @@ class MotionParallax:
     def update(self, frame: np.ndarray, *, speed_mps: float, t: float | None = None) -> ParallaxResult:
         """Judge ``frame`` (uint8 RGB or grey), captured at ``t`` (seconds, monotonic; now by default) while
         the drone flew forward at ``speed_mps`` (negative: backward)."""
-        v = as_number(speed_mps, "speed_mps")
-        if not math.isfinite(v):
-            raise InvalidInputError(f"speed_mps: must be finite, got {v}")
-        now = time.monotonic() if t is None else as_number(t, "t")
-        if not math.isfinite(now):
-            raise InvalidInputError(f"t: must be finite, got {now}")
+        v = check_number(speed_mps, "speed_mps")
+        now = time.monotonic() if t is None else check_number(t, "t")
         gray = _gray(frame, "frame")
         if self._frames and gray.shape != self._frames[-1][1].shape:
             log.info("parallax: frame size changed %s -> %s, history cleared", self._frames[-1][1].shape, gray.shape)

@@ -28,9 +28,10 @@ from typing import Any
 import cv2
 import numpy as np
 from fastobstacle._core import InvalidInputError
+from fastobstacle._validate import check_int, check_number
 from fastobstacle.obstacles.config import ObstacleConfig
 from fastobstacle.obstacles.algorithm1 import ObstacleDetector
-from fastobstacle.runtime.pipeline.debounce import DebounceConfig
+from fastobstacle.obstacles.debounce import DebounceConfig
 from fastobstacle.runtime.pipeline.loop import Pipeline
 from fastobstacle.runtime.pipeline.safety import SafetyConfig
 from fastobstacle.runtime.tello.controller import TelloController
@@ -71,10 +72,8 @@ class SimHooks:
     MuJoCo state."""
 
     def __init__(self, camera: Any, *, body_radius: float = 0.15) -> None:
-        if not (isinstance(body_radius, (int, float)) and math.isfinite(body_radius) and body_radius > 0):
-            raise InvalidInputError(f"body_radius: must be a finite number > 0, got {body_radius!r}")
         self.camera = camera
-        self.body_radius = float(body_radius)
+        self.body_radius = check_number(body_radius, "body_radius", min=0, min_open=True)
         self._lock = threading.Lock()
         self._world = None
         self._retired: list = []
@@ -194,8 +193,7 @@ def scenarios(n: int, *, seed: int = 0, kinds: tuple[str, ...] = ("static", "wal
     not in the rendered depth, so no depth-based perception sees them (SPEC §8's window misses)."""
     from fastobstacle import sim
 
-    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-        raise InvalidInputError(f"n: expected an integer ≥ 1, got {n!r}")
+    check_int(n, "n", min=1)
     for k in kinds:
         if k not in ("static", "walls_windows"):
             raise InvalidInputError(f"kinds: {k!r} is not one of ('static', 'walls_windows')")
@@ -246,16 +244,14 @@ class FlyConfig:
     record_video: bool = True
 
     def __post_init__(self) -> None:
-        if isinstance(self.speed, bool) or not isinstance(self.speed, int) or not 1 <= self.speed <= 100:
-            raise InvalidInputError(f"speed: expected an rc value in 1..100, got {self.speed!r}")
+        check_int(self.speed, "speed", min=1, max=100)
         if self.perception not in PERCEPTIONS:
             raise InvalidInputError(f"perception: expected one of {PERCEPTIONS}, got {self.perception!r}")
         if self.preset not in PRESETS:
             raise InvalidInputError(f"preset: expected one of {PRESETS}, got {self.preset!r}")
         for name in ("stop_distance", "fps", "max_time_s", "settle_s", "still_mps", "body_radius"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise InvalidInputError(f"{name}: must be a finite number > 0, got {v!r}")
+            check_number(getattr(self, name), name, min=0, min_open=True)
+        check_int(self.threads, "threads", min=1)
 
 
 @dataclass
@@ -503,8 +499,7 @@ def sim_flight_source(flight: Any, camera: Any = None, *, fps: float = 10.0, rea
     ``"depth"`` (for an oracle perception in the same thread order)."""
     from fastobstacle import sim
 
-    if not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
-        raise InvalidInputError(f"fps: must be a finite number > 0, got {fps!r}")
+    check_number(fps, "fps", min=0, min_open=True)
     camera = sim.CameraConfig(320, 240) if camera is None else camera
     t0 = time.monotonic()
     for k, (t, frame, _label) in enumerate(sim.fly(flight, camera, fps=fps)):

@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 from typing import Any
 import numpy as np
-from fastobstacle._core import InvalidInputError
+from fastobstacle._validate import check_int
 from fastobstacle.obstacles.algorithm1 import ObstacleDetector
 from fastobstacle.runtime.pipeline.loop import Pipeline
 from fastobstacle.runtime.tello.controller import TelloController
@@ -44,8 +44,7 @@ def soak(frames: int = 10_000, *, out: Path | None = None, fps: float = 30.0, sa
     from fastobstacle.runtime.fake_tello.server import FakeTello
     from fastobstacle.runtime.fake_tello.config import FakeTelloConfig
 
-    if isinstance(frames, bool) or not isinstance(frames, int) or frames < 100:
-        raise InvalidInputError(f"frames: expected an integer ≥ 100, got {frames!r}")
+    check_int(frames, "frames", min=100)
     # FakeTello keeps a log of received commands; a short one, so that the soak measures the flight code.
     fake = FakeTello(FakeTelloConfig(command_port=0, state_port=_free_port(), video_port=_free_port(),
                                      video_size=(320, 240), fps=fps, received_log=500)).start()

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from fastobstacle._validate import check_port, check_positive
+from fastobstacle._core import InvalidInputError
+from fastobstacle._validate import check_bool, check_int, check_number, check_port, check_positive, check_probability
 
 
 #: The only address FakeTello binds and sends to.
@@ -34,12 +35,9 @@ class Faults:
 
     def __post_init__(self) -> None:
         for name in ("reply_loss", "state_loss"):
-            p = getattr(self, name)
-            if isinstance(p, bool) or not isinstance(p, (int, float)) or not 0.0 <= float(p) <= 1.0:
-                raise ValueError(f"{name}: expected a probability in [0, 1], got {p!r}")
+            check_probability(getattr(self, name), name)
         check_positive(self.reply_delay_s, "reply_delay_s", allow_zero=True)
-        if not isinstance(self.video_frozen, bool):
-            raise TypeError(f"video_frozen: expected a bool, got {self.video_frozen!r}")
+        check_bool(self.video_frozen, "video_frozen")
 
 
 @dataclass(frozen=True)
@@ -99,16 +97,14 @@ class FakeTelloConfig:
             w, h = self.video_size
         except (TypeError, ValueError):
             raise TypeError(f"video_size: expected (width, height), got {self.video_size!r}") from None
-        if not (isinstance(w, int) and isinstance(h, int)) or w < 16 or h < 16 or w % 2 or h % 2:
-            raise ValueError(f"video_size: expected even integers ≥ 16 (H.264 4:2:0), got {self.video_size!r}")
+        if isinstance(w, bool) or isinstance(h, bool) or not (isinstance(w, int) and isinstance(h, int)):
+            raise TypeError(f"video_size: expected integers (width, height), got {self.video_size!r}")
+        if w < 16 or h < 16 or w % 2 or h % 2:
+            raise InvalidInputError(f"video_size: expected even integers ≥ 16 (H.264 4:2:0), got {self.video_size!r}")
         for name in ("fps", "state_hz", "auto_land_s", "takeoff_height_m", "takeoff_speed_mps", "land_speed_mps",
                      "max_speed_mps", "max_vertical_mps", "max_yaw_dps", "tau_horizontal_s", "tau_vertical_s",
                      "tau_yaw_s", "physics_hz"):
             check_positive(getattr(self, name), name)
-        if isinstance(self.keyframe_interval, bool) or not isinstance(self.keyframe_interval, int) \
-                or self.keyframe_interval < 1:
-            raise ValueError(f"keyframe_interval: expected an integer ≥ 1, got {self.keyframe_interval!r}")
-        if isinstance(self.received_log, bool) or not isinstance(self.received_log, int) or self.received_log < 1:
-            raise ValueError(f"received_log: expected an integer ≥ 1, got {self.received_log!r}")
-        if not 0 < self.battery_start <= 100:
-            raise ValueError(f"battery_start: expected a percentage in (0, 100], got {self.battery_start!r}")
+        check_int(self.keyframe_interval, "keyframe_interval", min=1)
+        check_int(self.received_log, "received_log", min=1)
+        check_number(self.battery_start, "battery_start", min=0, min_open=True, max=100)

@@ -56,6 +56,7 @@ from fastobstacle.runtime.fake_tello.physics import BoxRoom, Collision, Kinemati
 from fastobstacle.runtime.fake_tello.config import FakeTelloConfig, Faults, GRAVITY, LOOPBACK, MAX_VIDEO_DATAGRAM, _STATE_FORMAT
 from fastobstacle.runtime.fake_tello.video import HorizonRenderer
 from fastobstacle._validate import check_port, check_positive
+from fastobstacle._core import InvalidInputError
 
 log = logging.getLogger(__name__)
 
@@ -597,7 +598,7 @@ class FakeTello:
                 image = self.render(pose)
                 w, h = self.config.video_size
                 if not (isinstance(image, np.ndarray) and image.dtype == np.uint8 and image.shape == (h, w, 3)):
-                    raise ValueError(f"render: expected an RGB uint8 array of shape {(h, w, 3)}, got "
+                    raise InvalidInputError(f"render: expected an RGB uint8 array of shape {(h, w, 3)}, got "
                                      f"{getattr(image, 'dtype', type(image).__name__)} {getattr(image, 'shape', '')}")
                 frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(image), format="rgb24").reformat(format="yuv420p")
                 frame.pts = pts

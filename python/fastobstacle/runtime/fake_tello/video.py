@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import numpy as np
 from fastobstacle.runtime.fake_tello.physics import Pose
+from fastobstacle._core import InvalidInputError
 from fastobstacle._validate import check_positive
 
 
@@ -18,7 +19,7 @@ class HorizonRenderer:
                  tile_m: float = 0.5) -> None:
         self.width, self.height = int(width), int(height)
         if self.width < 16 or self.height < 16:
-            raise ValueError(f"width, height: need at least 16×16 pixels, got {width}×{height}")
+            raise InvalidInputError(f"width, height: need at least 16×16 pixels, got {width}×{height}")
         diag = math.hypot(self.width, self.height)
         self.focal = (diag / 2) / math.tan(math.radians(fov_diagonal_deg) / 2)
         self.tile_m = check_positive(tile_m, "tile_m")

@@ -4,10 +4,8 @@
 from fastobstacle._lazy import attach
 
 _EXPORTS = {
-    "debounce": ".debounce",
-    "DebounceConfig": ".debounce",
-    "Debouncer": ".debounce",
-    "debounce_events": ".debounce",
+    "DebounceConfig": "fastobstacle.obstacles.debounce",
+    "Debouncer": "fastobstacle.obstacles.debounce",
     "loop": ".loop",
     "Controller": ".loop",
     "FrameRecord": ".loop",

@@ -37,7 +37,8 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 import numpy as np
 from fastobstacle._core import InvalidInputError
-from fastobstacle.runtime.pipeline.debounce import DebounceConfig, Debouncer
+from fastobstacle._validate import check_callable, check_instance, check_int, check_number
+from fastobstacle.obstacles.debounce import DebounceConfig, Debouncer
 from fastobstacle.runtime.pipeline.mailbox import LatestFrame
 from fastobstacle.runtime.pipeline.safety import RC, SafetyConfig, SafetyPolicy
 
@@ -120,23 +121,17 @@ class Pipeline:
                  on_frame: Callable[[np.ndarray, FrameRecord, Any], None] | None = None,
                  on_command: Callable[[float, RC | None, str], None] | None = None,
                  history: int = DEFAULT_HISTORY) -> None:
-        if not (isinstance(control_hz, (int, float)) and math.isfinite(control_hz) and control_hz > 0):
-            raise InvalidInputError(f"control_hz: must be a finite number > 0, got {control_hz!r}")
-        if not callable(perceive):
-            raise InvalidInputError(f"perceive: expected a callable frame -> (obstacle, roi_fraction), got {type(perceive).__name__}")
-        if not callable(pilot):
-            raise InvalidInputError(f"pilot: expected a callable t -> (lr, fb, ud, yaw), got {type(pilot).__name__}")
+        check_number(control_hz, "control_hz", min=0, min_open=True)
+        check_callable(perceive, "perceive", "a callable Stamped -> Perception")
+        check_callable(pilot, "pilot", "a callable t -> (lr, fb, ud, yaw)")
         for name in ("send_rc", "land"):
             if not callable(getattr(controller, name, None)):
-                raise InvalidInputError(f"controller: needs a {name}() method, got {type(controller).__name__}")
+                raise TypeError(f"controller: needs a {name}() method, got {type(controller).__name__}")
         if not (callable(getattr(controller, "link_age_s", None)) or callable(getattr(controller, "link_alive", None))):
-            raise InvalidInputError(f"controller: needs link_age_s() or link_alive(), got {type(controller).__name__}")
-        if isinstance(history, bool) or not isinstance(history, int) or history < 1:
-            raise InvalidInputError(f"history: expected an integer ≥ 1, got {history!r}")
-        if not isinstance(safety, SafetyConfig):
-            raise InvalidInputError(f"safety: expected a SafetyConfig, got {type(safety).__name__}")
-        if not isinstance(debounce, DebounceConfig):
-            raise InvalidInputError(f"debounce: expected a DebounceConfig, got {type(debounce).__name__}")
+            raise TypeError(f"controller: needs link_age_s() or link_alive(), got {type(controller).__name__}")
+        check_int(history, "history", min=1)
+        check_instance(safety, "safety", SafetyConfig)
+        check_instance(debounce, "debounce", DebounceConfig)
         self.source, self.perceive, self.controller, self.pilot = source, perceive, controller, pilot
         self.policy = SafetyPolicy(safety)
         self.debouncer = Debouncer(debounce)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from typing import Literal
-import numpy as np
 from fastobstacle._core import InvalidInputError
+from fastobstacle._validate import check_int, check_number
 
 
 Action = Literal["hover", "back_off", "land"]
@@ -34,11 +34,10 @@ class SafetyConfig:
             if getattr(self, name) not in ACTIONS:
                 raise InvalidInputError(f"{name}: expected one of {ACTIONS}, got {getattr(self, name)!r}")
         for name in ("video_timeout_s", "link_timeout_s", "back_off_s"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
-                raise InvalidInputError(f"{name}: must be a finite number > 0, got {v!r}")
-        if not (isinstance(self.back_off_speed, int) and 0 < self.back_off_speed <= 100):
-            raise InvalidInputError(f"back_off_speed: must be an integer in 1..100, got {self.back_off_speed!r}")
+            check_number(getattr(self, name), name, min=0, min_open=True)
+        check_int(self.back_off_speed, "back_off_speed", min=1, max=100)
+        if not isinstance(self.enabled, bool):
+            raise TypeError(f"enabled: expected a bool, got {self.enabled!r}")
 
 
 RC = tuple[int, int, int, int]  # left/right, forward/back, up/down, yaw, each −100..100

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 import numpy as np
 from fastobstacle._core import InvalidInputError
+from fastobstacle._validate import check_number
 
 
 # --- frame sources --------------------------------------------------------------------------------------------
@@ -86,10 +87,8 @@ class TelloSource:
 
     def __init__(self, link: Any, *, poll_s: float = 0.004) -> None:
         if not callable(getattr(link, "frame", None)):
-            raise InvalidInputError(f"link: expected a TelloLink (with frame()), got {type(link).__name__}")
-        if not (isinstance(poll_s, (int, float)) and 0 < poll_s <= 1):
-            raise InvalidInputError(f"poll_s: expected seconds in (0, 1], got {poll_s!r}")
-        self.link, self.poll_s = link, float(poll_s)
+            raise TypeError(f"link: expected a TelloLink (with frame()), got {type(link).__name__}")
+        self.link, self.poll_s = link, check_number(poll_s, "poll_s", min=0, min_open=True, max=1)
         self._closed = threading.Event()
 
     def __iter__(self) -> Iterator[tuple[np.ndarray, float]]:

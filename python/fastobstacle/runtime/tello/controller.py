@@ -5,7 +5,6 @@ from __future__ import annotations
 import logging
 import threading
 from typing import Any
-from fastobstacle._core import InvalidInputError
 
 log = logging.getLogger(__name__)
 
@@ -18,7 +17,7 @@ class TelloController:
     def __init__(self, link: Any) -> None:
         for name in ("send_rc", "land", "state_age"):
             if not callable(getattr(link, name, None)):
-                raise InvalidInputError(f"link: expected a TelloLink (with {name}()), got {type(link).__name__}")
+                raise TypeError(f"link: expected a TelloLink (with {name}()), got {type(link).__name__}")
         self.link = link
         self._landing: threading.Thread | None = None
         self.lands = 0

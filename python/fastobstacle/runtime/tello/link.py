@@ -55,7 +55,8 @@ from typing import Any
 import numpy as np
 from fastobstacle.runtime.tello._djitellopy import DjiSockets, _dji, _link_tello_class, _wake_video_reader
 from fastobstacle.errors import TelloCommandError, TelloLinkError, TelloTimeout
-from fastobstacle._validate import check_host, check_port, check_seconds, is_loopback
+from fastobstacle._core import InvalidInputError
+from fastobstacle._validate import check_host, check_int, check_number, check_port, check_seconds, is_loopback
 
 log = logging.getLogger(__name__)
 
@@ -119,11 +120,11 @@ class TelloLinkConfig:
         for name in ("state_timeout_s", "video_timeout_s", "late_reply_window_s", "monitor_period_s", "first_state_s"):
             check_seconds(getattr(self, name), name)
         for name in ("retry_count", "connect_attempts"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ValueError(f"{name}: expected an integer ≥ 1, got {v!r}")
-        if not isinstance(self.keepalive_command, str) or not self.keepalive_command.strip():
-            raise ValueError(f"keepalive_command: expected an SDK command, got {self.keepalive_command!r}")
+            check_int(getattr(self, name), name, min=1)
+        if not isinstance(self.keepalive_command, str):
+            raise TypeError(f"keepalive_command: expected an SDK command string, got {self.keepalive_command!r}")
+        if not self.keepalive_command.strip():
+            raise InvalidInputError(f"keepalive_command: expected an SDK command, got {self.keepalive_command!r}")
 
     @property
     def local_address(self) -> str:
@@ -135,13 +136,9 @@ class TelloLinkConfig:
 
 def clamp_rc(value: object, name: str) -> int:
     """An rc channel as the SDK wants it: a plain Python int in −100…100 (djitellopy's type check rejects
-    floats and NumPy numbers; the drone ignores out-of-range values). Rounds floats; NaN and non-numbers
+    floats and NumPy numbers; the drone ignores out-of-range values). Rounds floats; NaN, ±inf and non-numbers
     are errors naming the channel."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name}: expected a number, got {value!r}")
-    v = float(value)
-    if math.isnan(v):
-        raise ValueError(f"{name}: is NaN")
+    v = check_number(value, name)
     return int(max(-100, min(100, round(v))))
 
 
@@ -398,8 +395,10 @@ class TelloLink:
 
     def query(self, command: str) -> str:
         """A read command (``battery?``, ``sdk?``, …); returns the reply text."""
-        if not isinstance(command, str) or not command.endswith("?"):
-            raise ValueError(f"command: expected a read command ending in '?', got {command!r}")
+        if not isinstance(command, str):
+            raise TypeError(f"command: expected a read command string ending in '?', got {command!r}")
+        if not command.endswith("?"):
+            raise InvalidInputError(f"command: expected a read command ending in '?', got {command!r}")
         reply = self._request(command, self.config.command_timeout_s)
         if "error" in reply.lower():
             raise TelloCommandError(f"command {command!r}: the drone answered {reply!r}")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import numpy as np
-from fastobstacle._core import InvalidInputError
+from fastobstacle._validate import check_number
 
 
 @dataclass(frozen=True)
@@ -16,9 +16,7 @@ class DebounceConfig:
 
     def __post_init__(self) -> None:
         for name in ("on_after_s", "off_after_s"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
-                raise InvalidInputError(f"{name}: must be a finite number ≥ 0, got {v!r}")
+            check_number(getattr(self, name), name, min=0)
 
 
 #: Seconds of floating-point slack in duration comparisons.
