@@ -24,6 +24,7 @@ from fastobstacle.runtime.manual import KeyPilot, gui_available, rc_from_key
 
 from fastobstacle.obstacles.config import PATH_ROI_THRESHOLD, PRESETS, obstacle_config
 from fastobstacle.obstacles.algorithm1 import ObstacleDetector  # noqa: E402
+from fastobstacle.obstacles.decision import Perception  # noqa: E402
 from fastobstacle.runtime.pipeline.loop import Pipeline  # noqa: E402
 from fastobstacle.runtime.pipeline.safety import SafetyConfig  # noqa: E402
 from fastobstacle.runtime.tello.controller import TelloController  # noqa: E402
@@ -213,8 +214,7 @@ class Flight:
         far = np.full((240, 320), 5.0, np.float32)
 
         def clear(frame):
-            r = det.detect(far)
-            return r.obstacle, r.roi_fraction
+            return Perception.of(det.detect(far))
 
         self.records: list[dict] = []
         self.controller = TelloController(self.link)
@@ -263,8 +263,7 @@ def test_a_model_exception_hovers_within_the_video_timeout():
     def perceive(frame):
         if broken.is_set():
             raise RuntimeError("onnxruntime: simulated failure")
-        r = det.detect(far)
-        return r.obstacle, r.roi_fraction
+        return Perception.of(det.detect(far))
 
     with Flight(perceive=perceive, safety=SafetyConfig(video_timeout_s=0.6)) as f:
         t_fault = time.monotonic()

@@ -24,8 +24,18 @@ def test_detect_equals_model_then_algorithm1(tmp_path):
     res = det.detect(img, color="rgb")
     depth = cv2.resize(model.predict(img, color="rgb").depth, (320, 240), interpolation=cv2.INTER_LINEAR)
     ref = fo.ObstacleDetector().detect(depth)
-    assert res.is_obstacle == ref.obstacle and res.obstacle.roi_fraction == ref.roi_fraction
-    assert res.is_obstacle  # the dark block is near and fills the ROI
+    assert res.obstacle == ref.obstacle and res.algorithm1.roi_fraction == ref.roi_fraction
+    assert res.obstacle is True  # the dark block is near and fills the ROI
+    assert res.score == ref.roi_fraction and res.depth_map.depth.shape == (240, 320)
+    np.testing.assert_array_equal(res.depth_map.depth, depth)   # what Algorithm 1 ran on
     assert set(res.timings_ms) == {"preprocess", "inference", "algorithm1", "total"}
+
+
+def test_plot_is_the_papers_layout(tmp_path):
+    p = tmp_path / "m.onnx"
+    linear_depth_model(p, weights=(1.0, 1.0, 1.0), bias=0.2, size=(96, 128))
+    img = np.full((480, 640, 3), 220, np.uint8)
+    img[40:240, 200:440] = 10
+    res = MonocularObstacleDetector(fo.DepthModel.from_onnx(p)).detect(img, color="rgb")
     pic = res.plot(img)
     assert pic.shape[0] == 240 + CAPTION_HEIGHT and pic.shape[1] > 3 * 320

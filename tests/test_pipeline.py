@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import threading
 import time
+from types import SimpleNamespace
 
 import cv2
 import numpy as np
@@ -13,7 +14,8 @@ import pytest
 
 from fastobstacle import InvalidInputError
 from fastobstacle.obstacles.debounce import DebounceConfig, Debouncer, debounce_events
-from fastobstacle.runtime.pipeline.mailbox import LatestFrame
+from fastobstacle.runtime.pipeline.mailbox import LatestFrame, Stamped
+from fastobstacle.obstacles.decision import Perception
 from fastobstacle.runtime.pipeline.loop import Pipeline
 from fastobstacle.runtime.pipeline.safety import SafetyConfig, SafetyPolicy
 from fastobstacle.runtime.pipeline.sources import array_source, image_folder_source, video_file_source
@@ -183,6 +185,10 @@ class RecordingController:
         return self.alive
 
 
+def CLEAR(frame):
+    return Perception(False, 0.0)
+
+
 def frames(n: int, value: int = 0):
     return [np.full((8, 8, 3), value, np.uint8) for _ in range(n)]
 
@@ -191,8 +197,9 @@ def test_pipeline_confirms_an_obstacle_and_hovers_with_latency_recorded():
     ctl = RecordingController()
     seen = []
 
-    def perceive(f):
-        return bool(f[0, 0, 0] > 0), 0.9 if f[0, 0, 0] else 0.0
+    def perceive(s):
+        f = s.frame
+        return Perception(bool(f[0, 0, 0] > 0), 0.9 if f[0, 0, 0] else 0.0)
 
     src = array_source(frames(10) + frames(40, 255), fps=30)
     records = []
@@ -224,7 +231,7 @@ def test_pipeline_perception_exception_leads_to_video_lost_within_the_timeout():
     def perceive(f):
         if fail.is_set():
             raise RuntimeError("model blew up")
-        return False, 0.0
+        return Perception(False, 0.0)
 
     def source():
         while True:
@@ -254,7 +261,7 @@ def test_pipeline_link_loss_lands_once_and_link_age_timeout_is_used():
             return self.age
 
     ctl = AgeController()
-    pipe = Pipeline(array_source(frames(200), fps=50), lambda f: (False, 0.0), ctl, lambda t: (0, 30, 0, 0),
+    pipe = Pipeline(array_source(frames(200), fps=50), CLEAR, ctl, lambda t: (0, 30, 0, 0),
                     safety=SafetyConfig(link_timeout_s=0.5, on_link_loss="land"))
     with pipe:
         assert wait_until(lambda: len(ctl.rc) > 3, 5.0)
@@ -269,7 +276,7 @@ def test_pipeline_link_loss_lands_once_and_link_age_timeout_is_used():
 
 def test_pipeline_without_the_policy_passes_the_pilot_through():
     ctl = RecordingController()
-    pipe = Pipeline(array_source(frames(60, 255), fps=60), lambda f: (True, 1.0), ctl, lambda t: (0, 40, 0, 0),
+    pipe = Pipeline(array_source(frames(60, 255), fps=60), lambda f: Perception(True, 1.0), ctl, lambda t: (0, 40, 0, 0),
                     safety=SafetyConfig(enabled=False))
     pipe.run(1.3)
     assert ctl.rc and all(rc == (0, 40, 0, 0) for _, rc in ctl.rc)
@@ -278,7 +285,7 @@ def test_pipeline_without_the_policy_passes_the_pilot_through():
 
 def test_pipeline_history_is_bounded():
     ctl = RecordingController()
-    pipe = Pipeline(array_source(frames(300), realtime=False), lambda f: (False, 0.0), ctl, lambda t: (0, 0, 0, 0),
+    pipe = Pipeline(array_source(frames(300), realtime=False), CLEAR, ctl, lambda t: (0, 0, 0, 0),
                     history=50)
     with pipe:
         assert wait_until(lambda: pipe.stats.frames_captured == 300, 5.0)
@@ -289,19 +296,19 @@ def test_pipeline_history_is_bounded():
 def test_pipeline_validates_its_arguments():
     ctl = RecordingController()
     with pytest.raises(InvalidInputError, match="control_hz"):
-        Pipeline(iter(()), lambda f: (False, 0), ctl, lambda t: (0, 0, 0, 0), control_hz=0)
+        Pipeline(iter(()), CLEAR, ctl, lambda t: (0, 0, 0, 0), control_hz=0)
     with pytest.raises(TypeError, match="controller"):   # wrong types are TypeErrors, bad values InvalidInputError
-        Pipeline(iter(()), lambda f: (False, 0), object(), lambda t: (0, 0, 0, 0))
+        Pipeline(iter(()), CLEAR, object(), lambda t: (0, 0, 0, 0))
     with pytest.raises(TypeError, match="perceive"):
         Pipeline(iter(()), None, ctl, lambda t: (0, 0, 0, 0))
     with pytest.raises(TypeError, match="pilot"):
-        Pipeline(iter(()), lambda f: (False, 0), ctl, "forward")
+        Pipeline(iter(()), CLEAR, ctl, "forward")
     with pytest.raises(TypeError, match="history"):
-        Pipeline(iter(()), lambda f: (False, 0), ctl, lambda t: (0, 0, 0, 0), history=True)
+        Pipeline(iter(()), CLEAR, ctl, lambda t: (0, 0, 0, 0), history=True)
     with pytest.raises(TypeError, match="safety"):
-        Pipeline(iter(()), lambda f: (False, 0), ctl, lambda t: (0, 0, 0, 0), safety={"on_obstacle": "land"})
+        Pipeline(iter(()), CLEAR, ctl, lambda t: (0, 0, 0, 0), safety={"on_obstacle": "land"})
     with pytest.raises(InvalidInputError, match="history"):
-        Pipeline(iter(()), lambda f: (False, 0), ctl, lambda t: (0, 0, 0, 0), history=0)
+        Pipeline(iter(()), CLEAR, ctl, lambda t: (0, 0, 0, 0), history=0)
 
 
 def test_a_callback_that_raises_does_not_stop_the_loop():
@@ -310,11 +317,65 @@ def test_a_callback_that_raises_does_not_stop_the_loop():
     def bad(*a):
         raise ValueError("recorder broke")
 
-    pipe = Pipeline(array_source(frames(30), fps=60), lambda f: (False, 0.0), ctl, lambda t: (0, 0, 0, 0),
+    pipe = Pipeline(array_source(frames(30), fps=60), CLEAR, ctl, lambda t: (0, 0, 0, 0),
                     on_record=bad, on_frame=bad, on_command=bad)
     pipe.run(0.8)
     assert pipe.stats.frames_processed > 5 and len(ctl.rc) > 5
 
+
+
+def test_a_perceive_that_returns_no_perception_is_a_type_error_and_no_decision():
+    ctl = RecordingController()
+    records = []
+    pipe = Pipeline(array_source(frames(20), fps=60), lambda f: (False, 0.0), ctl, lambda t: (0, 0, 0, 0),
+                    on_record=records.append)
+    pipe.run(0.6)
+    assert pipe.stats.frames_processed == 0 and pipe.stats.perception_errors > 0
+    errors = [r for r in records if r["type"] == "error"]
+    assert errors and errors[0]["error"].startswith("TypeError: perceive: expected a Perception") and "tuple" in errors[0]["error"]
+
+
+def test_the_motion_cue_gets_the_capture_time_not_the_processing_time():
+    """A perception that takes a known 50 ms per frame, on frames whose capture times the source states: the
+    cue (fused_perception -> MotionParallax.update) must see exactly those times, not when it ran."""
+    from fastobstacle.obstacles.fusion import FusedDetail, fused_perception
+
+    class SlowDetector:
+        def detect(self, image, *, color=None):
+            time.sleep(0.05)
+            return SimpleNamespace(obstacle=False, score=0.0, timings_ms={"total": 50.0})
+
+    class RecordingCue:
+        def __init__(self):
+            self.seen = []
+
+        def update(self, frame, *, speed_mps, t=None):
+            self.seen.append((t, time.monotonic()))
+            return SimpleNamespace(obstacle=False, timings_ms={})
+
+    t0 = time.monotonic()
+    captured = [t0 - 0.3 + k * 0.01 for k in range(5)]   # captured 0.3 s ago and since, 10 ms apart
+
+    def source():
+        for t in captured:
+            yield np.zeros((4, 4, 3), np.uint8), t
+            time.sleep(0.06)          # slower than perception: every frame is judged, none dropped
+
+    cue = RecordingCue()
+    details = []
+    pipe = Pipeline(source(), fused_perception(SlowDetector(), cue, lambda: 0.4), RecordingController(),
+                    lambda t: (0, 0, 0, 0), on_frame=lambda f, r, d: details.append(d),
+                    safety=SafetyConfig(video_timeout_s=5.0))
+    with pipe:
+        assert wait_until(lambda: pipe.stats.frames_processed == 5, 5.0)
+    assert [t for t, _ in cue.seen] == captured
+    assert all(ran - t >= 0.3 - 1e-3 for t, ran in cue.seen)      # processing was well after capture
+    assert all(isinstance(d, FusedDetail) for d in details)
+    assert [r.t_capture for r in pipe.stats.records] == captured
+    # The direct call too: the Stamped's capture time is what the cue gets.
+    perceive = fused_perception(SlowDetector(), cue, lambda: 0.4)
+    out = perceive(Stamped(np.zeros((4, 4, 3), np.uint8), 123.25, 7))
+    assert cue.seen[-1][0] == 123.25 and isinstance(out, Perception) and out.obstacle is False
 
 # ------------------------------------------------------------------------------------------- sources
 
@@ -361,7 +422,7 @@ def test_pipeline_memory_stays_flat_over_many_frames():
     records = []
     tracemalloc.start()
     try:
-        pipe = Pipeline(source(), lambda f: (False, 0.0), ctl, lambda t: (0, 0, 0, 0), history=200,
+        pipe = Pipeline(source(), CLEAR, ctl, lambda t: (0, 0, 0, 0), history=200,
                         on_record=lambda r: records.__setitem__(slice(None), [r]))
         with pipe:
             assert wait_until(lambda: 2999 in marks, 30.0)
@@ -389,3 +450,39 @@ def test_sim_flight_source_renders_the_flight():
     assert not all(np.array_equal(out[0][0], o[0]) for o in out[1:])   # the mover moves
     with pytest.raises(InvalidInputError, match="fps"):
         next(sim_flight_source(flight, fps=0))
+
+
+def test_the_recorders_json_lines_keep_their_schema(tmp_path):
+    """The typed records (fastobstacle.runtime.records) write what the untyped dicts wrote, key for key."""
+    import json
+    import typing
+
+    from fastobstacle.runtime import records as R
+    from fastobstacle.runtime.pipeline.loop import FrameRecord
+    from fastobstacle.runtime.recorder import FlightRecorder
+
+    rec = FrameRecord(seq=3, t_capture=10.123456, t_decision=10.2, raw_obstacle=True, confirmed=False,
+                      roi_fraction=0.123456, perception_ms=12.34567)
+    line = rec.to_line(t_start=10.0)
+    assert line == {"type": "frame", "seq": 3, "t": 0.1235, "raw": True, "confirmed": False, "roi_fraction": 0.1235,
+                    "latency_ms": round((10.2 - 10.123456) * 1e3, 3), "perception_ms": 12.346}
+    assert list(line) == list(typing.get_type_hints(R.FrameLine))   # the schema lists every key, in order
+    r = FlightRecorder(tmp_path, "run", video=False)
+    r.record(line)
+    r.record({"type": "state", "t": 0.5, "state": "obstacle", "rc": [0, 0, 0, 0], "land": False})
+    r.command(0.51234, (0, 20, 0, 0), "ok")
+    r.command(0.6, None, "link_lost")
+    r.pose(0.7, x=1.0, y=0.0, z=0.9, vx=0.2, mode="flying", clearance=0.5)
+    r.summary({"scenario": "s", "outcome": "stopped"})
+    r.close()
+    got = [json.loads(x) for x in (tmp_path / "run.jsonl").read_text().splitlines()]
+    assert r.state == "obstacle"
+    assert got[1:] == [
+        {"type": "state", "t": 0.5, "state": "obstacle", "rc": [0, 0, 0, 0], "land": False},
+        {"type": "command", "t": 0.5123, "rc": [0, 20, 0, 0], "land": False, "state": "ok"},
+        {"type": "command", "t": 0.6, "rc": None, "land": True, "state": "link_lost"},
+        {"type": "pose", "t": 0.7, "x": 1.0, "y": 0.0, "z": 0.9, "vx": 0.2, "mode": "flying", "clearance": 0.5},
+        {"type": "summary", "scenario": "s", "outcome": "stopped"},
+    ]
+    for kind, cls in (("state", R.StateLine), ("command", R.CommandLine), ("pose", R.PoseLine)):
+        assert set(next(g for g in got if g["type"] == kind)) == set(typing.get_type_hints(cls))

@@ -123,7 +123,7 @@ def run_monocular_demo(out: Path, *, preset: str = "reference", threads: int = 2
             writer.write(pic)
             if i % 10 == 0 or i == len(flight.frames) - 1:
                 cv2.imwrite(str(out / f"frame_{i:04d}.png"), pic)
-            rec = {"frame": i, "time_s": round(i / flight.fps, 3), **r.obstacle.to_dict(),
+            rec = {"frame": i, "time_s": round(i / flight.fps, 3), **r.algorithm1.to_dict(),
                    "timings_ms": {k: round(v, 3) for k, v in r.timings_ms.items()},
                    "obstacle_ahead_truth": bool(flight.obstacle_ahead[i])}
             records.append(rec)

@@ -60,6 +60,11 @@ class ObstacleResult:
     #: Milliseconds per stage: normalize, resize, dbscan, select (Rust), and total (the whole call).
     timings_ms: dict[str, float] = field(default_factory=dict)
 
+    @property
+    def score(self) -> float:
+        """The :class:`~fastobstacle.obstacles.decision.Decision` score: :attr:`roi_fraction`."""
+        return self.roi_fraction
+
     def to_dict(self) -> dict[str, Any]:
         """The scalar part, JSON-ready."""
         return {

@@ -19,16 +19,25 @@ REFERENCE_DEPTH_SIZE = (240, 320)
 
 @dataclass(frozen=True)
 class MonocularResult:
-    """Depth and obstacle decision for one frame, with the time of each stage."""
+    """Depth and obstacle decision for one frame, with the time of each stage (a
+    :class:`~fastobstacle.obstacles.decision.Decision`)."""
 
-    depth: DepthResult
-    obstacle: ObstacleResult
+    #: The model's depth, resized to the detector's ``depth_size`` (what Algorithm 1 ran on).
+    depth_map: DepthResult
+    #: Algorithm 1's result on :attr:`depth_map`.
+    algorithm1: ObstacleResult
     #: Milliseconds: preprocess (colour and resize), inference, algorithm1 (including the depth resize), total.
     timings_ms: dict[str, float] = field(default_factory=dict)
 
     @property
-    def is_obstacle(self) -> bool:
-        return self.obstacle.obstacle
+    def obstacle(self) -> bool:
+        """Algorithm 1's decision on this frame."""
+        return bool(self.algorithm1.obstacle)
+
+    @property
+    def score(self) -> float:
+        """Algorithm 1's foreground share of the ROI."""
+        return float(self.algorithm1.roi_fraction)
 
     def plot(self, image: np.ndarray, *, color: str = "rgb", height: int = 240) -> np.ndarray:
         """The paper's layout, BGR: the frame | depth in JET | obstacle map with the ROI red or green."""
@@ -58,4 +67,5 @@ class MonocularObstacleDetector:
         t2 = time.perf_counter()
         timings = {"preprocess": d.timings_ms["preprocess"], "inference": d.timings_ms["inference"] + d.timings_ms["postprocess"],
                    "algorithm1": (t2 - t1) * 1e3, "total": (t2 - t0) * 1e3}
-        return MonocularResult(depth=DepthResult(depth=depth, metric=d.metric, timings_ms=d.timings_ms), obstacle=o, timings_ms=timings)
+        return MonocularResult(depth_map=DepthResult(depth=depth, metric=d.metric, timings_ms=d.timings_ms), algorithm1=o,
+                               timings_ms=timings)

@@ -153,6 +153,12 @@ class ParallaxResult:
         return cls(obstacle, np.zeros((0, 3)), np.zeros((0, 2)), np.zeros(0, bool), baseline_m=baseline_m, held=True, **kw)
 
     @property
+    def score(self) -> float:
+        """The :class:`~fastobstacle.obstacles.decision.Decision` score: the share of the measured points that
+        lie in the path nearer than the stop distance (0 when nothing was measured)."""
+        return self.count / len(self.in_path) if len(self.in_path) else 0.0
+
+    @property
     def count(self) -> int:
         """Points in the corridor nearer than the stop distance."""
         return int(self.in_path.sum())

@@ -22,6 +22,7 @@ _EXPORTS = {
     "KeyPilot": ".manual",
     "fly_tello": ".manual",
     "pipeline": ".pipeline",
+    "records": ".records",
     "recorder": ".recorder",
     "FlightRecorder": ".recorder",
     "soak": ".soak",

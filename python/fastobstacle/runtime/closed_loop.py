@@ -24,7 +24,7 @@ import threading
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 import cv2
 import numpy as np
 from fastobstacle._core import InvalidInputError
@@ -39,7 +39,16 @@ from fastobstacle.runtime.pipeline.sources import TelloSource
 from collections.abc import Iterator
 from fastobstacle.runtime.recorder import FlightRecorder
 from fastobstacle.obstacles.config import PERCEPTIONS, PRESETS, obstacle_config
+from fastobstacle.obstacles.decision import Perceive, Perception
 from fastobstacle.obstacles.fusion import link_perception
+from fastobstacle.runtime.pipeline.mailbox import Stamped
+
+if TYPE_CHECKING:
+    from fastobstacle.runtime.fake_tello.config import FakeTelloConfig
+    from fastobstacle.runtime.fake_tello.physics import Pose
+    from fastobstacle.sim.datasets import Flight
+    from fastobstacle.sim.geometry import CameraConfig
+    from fastobstacle.sim.scene import Scene
 
 log = logging.getLogger(__name__)
 
@@ -71,7 +80,7 @@ class SimHooks:
     :meth:`set_scene` (moving obstacles are not part of the closed-loop scenarios), so the two never share
     MuJoCo state."""
 
-    def __init__(self, camera: Any, *, body_radius: float = 0.15) -> None:
+    def __init__(self, camera: CameraConfig, *, body_radius: float = 0.15) -> None:
         self.camera = camera
         self.body_radius = check_number(body_radius, "body_radius", min=0, min_open=True)
         self._lock = threading.Lock()
@@ -81,7 +90,7 @@ class SimHooks:
         self.last_depth: np.ndarray | None = None
         self.frames = 0
 
-    def set_scene(self, scene: Any) -> None:
+    def set_scene(self, scene: Scene) -> None:
         from fastobstacle import sim
 
         world = sim.World(scene, self.camera)
@@ -96,7 +105,7 @@ class SimHooks:
             self._geoms = geoms
             self.last_depth = None
 
-    def render(self, pose: Any) -> np.ndarray:
+    def render(self, pose: Pose) -> np.ndarray:
         with self._lock:
             retired, self._retired = self._retired, []
             world = self._world
@@ -178,11 +187,11 @@ class Scenario:
     name: str
     category: str
     seed: int
-    scene: Any
+    scene: Scene
     start: tuple[float, float, float]
 
 
-def _has_glass(scene: Any) -> bool:
+def _has_glass(scene: Scene) -> bool:
     return any(p.category == "window" for ob in scene.obstacles for p in ob.parts)
 
 
@@ -299,7 +308,7 @@ class SimSession:
     """FakeTello + TelloLink (the real djitellopy) + :class:`SimHooks`, shared by a series of runs (the video
     stream and the decoder stay up; each run swaps the scene and puts the drone at its start)."""
 
-    def __init__(self, config: FlyConfig = FlyConfig(), *, fake_config: Any = None) -> None:
+    def __init__(self, config: FlyConfig = FlyConfig(), *, fake_config: FakeTelloConfig | None = None) -> None:
         from fastobstacle import sim
         from fastobstacle.runtime.tello.link import TelloLink, TelloLinkConfig
         from fastobstacle.runtime.fake_tello.server import FakeTello
@@ -326,20 +335,19 @@ class SimSession:
             raise
         self._detector = None
 
-    def perceive_fn(self, config: FlyConfig, obstacle_cfg: ObstacleConfig):
+    def perceive_fn(self, config: FlyConfig, obstacle_cfg: ObstacleConfig) -> Perceive:
         if config.perception == "oracle":
             det = ObstacleDetector(obstacle_cfg)
             hooks = self.hooks
 
-            def oracle(frame: np.ndarray):
+            def oracle(frame: Stamped) -> Perception:
                 # The simulator's true depth of the newest rendered frame (a few ms newer than ``frame``).
                 d = hooks.oracle_depth()
                 if d is None:
                     raise RuntimeError("oracle: no rendered depth yet")
                 if d.shape != (240, 320):
                     d = cv2.resize(d, (320, 240), interpolation=cv2.INTER_NEAREST)
-                r = det.detect(d)
-                return r.obstacle, r.roi_fraction, r
+                return Perception.of(det.detect(d))
             return oracle
         from fastobstacle.depth.model import DepthModel
         from fastobstacle.obstacles.monocular import MonocularObstacleDetector
@@ -431,7 +439,7 @@ class SimSession:
             frames_processed=stats.frames_processed, frames_dropped=stats.frames_dropped,
             collision_with=self.hooks.nearest_category(end_pos) if outcome == "collision" else None, motion_cue=motion)
         if rec is not None:
-            rec.record({"type": "summary", **res.to_dict()})
+            rec.summary(res.to_dict())
             rec.close()
             res.files = [str(rec.jsonl_path)] + ([str(rec.video_path)] if rec.frames_written else [])
         log.info("run %s: %s, clearance %.2f m", name, outcome, clearance)
@@ -447,7 +455,7 @@ class SimSession:
     def __enter__(self) -> SimSession:
         return self
 
-    def __exit__(self, *exc: Any) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
 
@@ -492,7 +500,7 @@ def _describe(values: list[float]) -> dict | None:
             "mean": round(float(v.mean()), 3)}
 
 
-def sim_flight_source(flight: Any, camera: Any = None, *, fps: float = 10.0, realtime: bool = True,
+def sim_flight_source(flight: Flight, camera: CameraConfig | None = None, *, fps: float = 10.0, realtime: bool = True,
                       depth_out: dict | None = None) -> Iterator[tuple[np.ndarray, float]]:
     """RGB frames of a simulated flight (``fastobstacle.sim.make_flight``) rendered along its trajectory, at
     ``fps``. With ``depth_out`` (a dict), the ground-truth depth of the frame just yielded is stored under

@@ -8,10 +8,9 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Any
 import cv2
 import numpy as np
-from fastobstacle.runtime.pipeline.loop import Pipeline
+from fastobstacle.runtime.pipeline.loop import Pilot, Pipeline
 from fastobstacle.runtime.pipeline.safety import SafetyConfig
 from fastobstacle.runtime.tello.controller import TelloController
 from fastobstacle.runtime.pipeline.sources import TelloSource
@@ -109,7 +108,8 @@ def fly_tello(*, out: Path, preset: str = "path", stop_distance: float = 1.5, sa
     link.connect()
     try:
         link.streamon()
-        pilot: Any = KeyPilot() if not headless else (lambda t: (0, int(forward), 0, 0))
+        keys = KeyPilot() if not headless else None
+        pilot: Pilot = keys if keys is not None else (lambda t: (0, int(forward), 0, 0))
         controller = TelloController(link)
         perceive = link_perception(det, link, motion_cue=motion_cue, stop_distance=stop_distance)
         pipe = Pipeline(TelloSource(link), perceive, controller, pilot, safety=safety,
@@ -141,8 +141,8 @@ def fly_tello(*, out: Path, preset: str = "path", stop_distance: float = 1.5, sa
                     threading.Thread(target=link.takeoff, daemon=True).start()
                 elif act == "land":
                     controller.land()
-                elif isinstance(act, tuple):
-                    pilot.press(act)
+                elif isinstance(act, tuple) and keys is not None:
+                    keys.press(act)
         except KeyboardInterrupt:
             log.warning("interrupted: landing")
         finally:

@@ -12,6 +12,7 @@ import cv2
 import numpy as np
 from fastobstacle.obstacles.config import ObstacleConfig
 from fastobstacle.runtime.pipeline.loop import FrameRecord
+from fastobstacle.runtime.records import CommandLine, PoseLine, Record, SummaryLine
 
 log = logging.getLogger(__name__)
 
@@ -20,7 +21,8 @@ log = logging.getLogger(__name__)
 
 class FlightRecorder:
     """Writes one flight: ``<name>.jsonl`` (one JSON object a line: ``frame``, ``state``, ``error``,
-    ``command``, ``pose`` and ``summary`` records, each with ``t`` in seconds since the flight started) and
+    ``command``, ``pose`` and ``summary`` records, each with ``t`` in seconds since the flight started; the
+    schema is :mod:`fastobstacle.runtime.records`) and
     ``<name>.mp4`` (annotated video, mp4v, at ``fps``). Thread-safe; :meth:`close` flushes both."""
 
     def __init__(self, out: str | Path, name: str, *, fps: float = 30.0, config: ObstacleConfig | None = None,
@@ -40,22 +42,30 @@ class FlightRecorder:
         self.frames_written = 0
         self.t0 = time.monotonic()
 
-    def record(self, rec: dict) -> None:
+    def record(self, rec: Record) -> None:
         if rec.get("type") == "state":
-            self.state = rec["state"]
+            self.state = rec["state"]   # type: ignore[typeddict-item]
         line = json.dumps(rec, default=_json_default)
         with self._lock:
             if not self._jsonl.closed:
                 self._jsonl.write(line + "\n")
 
-    def command(self, t: float, rc: tuple | None, state: str) -> None:
-        self.record({"type": "command", "t": round(t, 4), "rc": None if rc is None else list(rc), "land": rc is None,
-                     "state": state})
+    def command(self, t: float, rc: tuple[int, int, int, int] | None, state: str) -> None:
+        line: CommandLine = {"type": "command", "t": round(t, 4), "rc": None if rc is None else list(rc), "land": rc is None,
+                             "state": state}
+        self.record(line)
 
-    def pose(self, t: float, **values: Any) -> None:
-        self.record({"type": "pose", "t": round(t, 4), **values})
+    def pose(self, t: float, *, x: float, y: float, z: float, vx: float, mode: str, clearance: float) -> None:
+        line: PoseLine = {"type": "pose", "t": round(t, 4), "x": x, "y": y, "z": z, "vx": vx, "mode": mode,
+                          "clearance": clearance}
+        self.record(line)
 
-    def frame(self, frame: np.ndarray, rec: FrameRecord, detail: Any = None) -> None:
+    def summary(self, result: dict[str, Any]) -> None:
+        """The run's last line: ``type`` ``"summary"`` and ``result`` (a ``RunResult.to_dict()``)."""
+        line: SummaryLine = {"type": "summary", **result}   # type: ignore[typeddict-item]
+        self.record(line)
+
+    def frame(self, frame: np.ndarray, rec: FrameRecord, detail: object | None = None) -> None:
         if not self._video_enabled:
             return
         bgr = np.ascontiguousarray(frame[..., ::-1])

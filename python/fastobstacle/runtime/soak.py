@@ -6,7 +6,7 @@ import logging
 import os
 import time
 from pathlib import Path
-from typing import Any
+from collections.abc import Callable
 import numpy as np
 from fastobstacle._validate import check_int
 from fastobstacle.obstacles.algorithm1 import ObstacleDetector
@@ -15,7 +15,9 @@ from fastobstacle.runtime.tello.controller import TelloController
 from fastobstacle.runtime.pipeline.sources import TelloSource
 from fastobstacle.runtime.recorder import FlightRecorder
 from fastobstacle.runtime.closed_loop import _free_port
+from fastobstacle.obstacles.decision import Perceive, Perception
 from fastobstacle.obstacles.fusion import link_perception
+from fastobstacle.runtime.pipeline.mailbox import Stamped
 from fastobstacle.obstacles.config import obstacle_config
 
 log = logging.getLogger(__name__)
@@ -33,7 +35,7 @@ def _rss_bytes() -> int:
 
 
 def soak(frames: int = 10_000, *, out: Path | None = None, fps: float = 30.0, sample_every: int = 500,
-         perception: str = "model", threads: int = 1, progress: Any = None) -> dict:
+         perception: str = "model", threads: int = 1, progress: Callable[[dict], object] | None = None) -> dict:
     """The whole loop — FakeTello (HorizonRenderer video, H.264), the real djitellopy through TelloLink, the
     pipeline with the depth model and Algorithm 1, the recorder — hovering until ``frames`` frames were
     captured. Samples RSS and tracemalloc's traced Python memory every ``sample_every`` frames; the verdict
@@ -62,14 +64,13 @@ def soak(frames: int = 10_000, *, out: Path | None = None, fps: float = 30.0, sa
                 from fastobstacle.obstacles.monocular import MonocularObstacleDetector
 
                 # The flying default: depth model and motion cue (hovering, the cue holds its verdict).
-                perceive = link_perception(MonocularObstacleDetector(DepthModel.default(threads=threads), ocfg), link)
+                perceive: Perceive = link_perception(MonocularObstacleDetector(DepthModel.default(threads=threads), ocfg), link)
             else:   # "algorithm1": Algorithm 1 on a fixed depth map, to soak the loop without the model's cost
                 det = ObstacleDetector(ocfg)
                 depth = np.full((240, 320), 3.0, np.float32)
 
-                def perceive(frame):
-                    r = det.detect(depth)
-                    return r.obstacle, r.roi_fraction, r
+                def perceive(frame: Stamped) -> Perception:
+                    return Perception.of(det.detect(depth))
             rec = FlightRecorder(out, "soak", fps=fps, config=ocfg) if out is not None else None
             pipe = Pipeline(TelloSource(link), perceive, TelloController(link), lambda t: (0, 0, 0, 0),
                             on_record=rec.record if rec else None, on_frame=rec.frame if rec else None,

@@ -13,7 +13,9 @@ Pieces, each usable alone:
   Forward motion is always cancelled while an obstacle is confirmed.
 - :class:`Pipeline` — the threads, the per-frame latency from capture to decision, and the record of it all.
 
-Frame sources yield ``(frame_rgb, capture_time)`` with ``time.monotonic()`` clocks; see the ``*_source``
+Frame sources yield ``(frame_rgb, capture_time)`` with ``time.monotonic()`` clocks; the perception function
+gets each newest frame as a :class:`~fastobstacle.runtime.pipeline.mailbox.Stamped` (frame, capture time,
+sequence number) and returns a :class:`~fastobstacle.obstacles.decision.Perception`; see the ``*_source``
 functions (``sim_flight_source`` renders the simulated world) and :class:`TelloSource`. A controller is anything with
 ``send_rc(lr, fb, ud, yaw)``, ``land()`` and either ``link_age_s() -> float`` (seconds since the last sign of
 the drone; the policy's ``link_timeout_s`` is applied to it) or ``link_alive() -> bool``;
@@ -21,7 +23,7 @@ the drone; the policy's ``link_timeout_s`` is applied to it) or ``link_alive() -
 
 Memory stays flat however long the loop runs: the per-frame and per-command history kept in
 :class:`PipelineStats` is a bounded window (``history`` entries); whatever must be kept in full goes to the
-``on_record`` callback (the recorder writes it to disk as JSON lines).
+``on_record`` callback (the recorder writes it to disk as JSON lines; the schema: :mod:`fastobstacle.runtime.records`).
 """
 
 from __future__ import annotations
@@ -32,14 +34,16 @@ import math
 import threading
 import time
 from collections import deque
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 import numpy as np
 from fastobstacle._core import InvalidInputError
 from fastobstacle._validate import check_callable, check_instance, check_int, check_number
 from fastobstacle.obstacles.debounce import DebounceConfig, Debouncer
+from fastobstacle.obstacles.decision import Perceive, Perception
 from fastobstacle.runtime.pipeline.mailbox import LatestFrame
+from fastobstacle.runtime.records import ErrorLine, FrameLine, PipelineRecord, StateLine
 from fastobstacle.runtime.pipeline.safety import RC, SafetyConfig, SafetyPolicy
 
 log = logging.getLogger(__name__)
@@ -53,6 +57,9 @@ class Controller(Protocol):
 
 @dataclass
 class FrameRecord:
+    """One decision, kept in :attr:`PipelineStats.records` and passed to ``on_frame`` (absolute monotonic times;
+    :meth:`to_line` is its JSON line, times relative to the pipeline's start)."""
+
     seq: int
     t_capture: float
     t_decision: float
@@ -64,6 +71,11 @@ class FrameRecord:
     @property
     def latency_ms(self) -> float:
         return (self.t_decision - self.t_capture) * 1e3
+
+    def to_line(self, t_start: float) -> FrameLine:
+        return {"type": "frame", "seq": self.seq, "t": round(self.t_capture - t_start, 4), "raw": self.raw_obstacle,
+                "confirmed": self.confirmed, "roi_fraction": round(self.roi_fraction, 4),
+                "latency_ms": round(self.latency_ms, 3), "perception_ms": round(self.perception_ms, 3)}
 
 
 #: Frame records and commands kept in memory by default (the newest; older ones only reach ``on_record``).
@@ -77,9 +89,10 @@ class PipelineStats:
     frames_dropped: int = 0
     perception_errors: int = 0
     commands_sent: int = 0
-    #: The newest frame records and commands, bounded so that a long flight does not grow memory.
-    records: deque = field(default_factory=lambda: deque(maxlen=DEFAULT_HISTORY))
-    commands: deque = field(default_factory=lambda: deque(maxlen=DEFAULT_HISTORY))
+    #: The newest frame records and commands ``(t, rc or None for land, state)``, bounded so that a long
+    #: flight does not grow memory.
+    records: deque[FrameRecord] = field(default_factory=lambda: deque(maxlen=DEFAULT_HISTORY))
+    commands: deque[tuple[float, RC | None, str]] = field(default_factory=lambda: deque(maxlen=DEFAULT_HISTORY))
     #: Every change of the safety state: (seconds since start, state), all of them (they are few).
     transitions: list[tuple[float, str]] = field(default_factory=list)
     #: Running latency totals over every processed frame (not only the window).
@@ -95,30 +108,32 @@ class PipelineStats:
         return self.latency_sum_ms / self.frames_processed if self.frames_processed else math.nan
 
 
-Perceive = Callable[[np.ndarray], tuple]
 Pilot = Callable[[float], RC]
 
 
 class Pipeline:
     """Capture, perception and control threads around one :class:`LatestFrame`.
 
-    ``perceive(frame) -> (obstacle, roi_fraction[, detail])`` runs on each newest frame (wrap a
-    :class:`~fastobstacle.monocular.MonocularObstacleDetector`, see ``fastobstacle.fly.monocular_perception``);
-    an exception in it is logged, counted and treated as "no decision" — the video-age check then brings the
+    ``perceive(frame: Stamped) -> Perception`` runs on each newest frame (wrap a
+    :class:`~fastobstacle.obstacles.monocular.MonocularObstacleDetector` with
+    :func:`fastobstacle.obstacles.fusion.monocular_perception`); an exception in it, or a return value that is not
+    a :class:`~fastobstacle.obstacles.decision.Perception` (a ``TypeError``), is logged, counted and treated as
+    "no decision" — the video-age check then brings the
     drone to the safe state within ``safety.video_timeout_s`` (+ one control period). ``pilot(t)`` gives the
     desired rc command; the control loop runs at ``control_hz`` and sends the policy's filtered command.
 
     Callbacks (each called from the thread named; keep them short, an exception in one is logged and does not
-    stop the loop): ``on_record(dict)`` with every frame decision, safety-state change and perception error
-    (perception and control threads); ``on_frame(frame, record, detail)`` after each decision (perception
+    stop the loop): ``on_record(record)`` with every frame decision, safety-state change and perception error
+    (:class:`~fastobstacle.runtime.records.FrameLine`, ``StateLine``, ``ErrorLine``; perception and control
+    threads); ``on_frame(frame, record, detail)`` after each decision, ``detail`` being ``Perception.detail`` (perception
     thread: the recorder draws and writes the annotated video there); ``on_command(t, rc, state)`` with every
     command sent (control thread).
     """
 
-    def __init__(self, source: Iterator[tuple[np.ndarray, float]], perceive: Perceive, controller: Controller, pilot: Pilot, *,
+    def __init__(self, source: Iterable[tuple[np.ndarray, float]], perceive: Perceive, controller: Controller, pilot: Pilot, *,
                  safety: SafetyConfig = SafetyConfig(), debounce: DebounceConfig = DebounceConfig(), control_hz: float = 20.0,
-                 on_record: Callable[[dict], None] | None = None,
-                 on_frame: Callable[[np.ndarray, FrameRecord, Any], None] | None = None,
+                 on_record: Callable[[PipelineRecord], None] | None = None,
+                 on_frame: Callable[[np.ndarray, FrameRecord, object | None], None] | None = None,
                  on_command: Callable[[float, RC | None, str], None] | None = None,
                  history: int = DEFAULT_HISTORY) -> None:
         check_number(control_hz, "control_hz", min=0, min_open=True)
@@ -190,15 +205,18 @@ class Pipeline:
                 continue
             t0 = time.monotonic()
             try:
-                out = self.perceive(item.frame)
-                raw, roi = bool(out[0]), float(out[1])
-                detail = out[2] if len(out) > 2 else None
+                out = self.perceive(item)
+                if not isinstance(out, Perception):
+                    raise TypeError(f"perceive: expected a Perception (fastobstacle.obstacles.decision), got "
+                                    f"{type(out).__name__}: {out!r:.80}")
             except Exception as exc:
                 self.stats.perception_errors += 1
                 log.exception("perception failed on frame %d", item.seq)
-                self._emit(self.on_record, {"type": "error", "seq": item.seq, "t": round(t0 - self.t_start, 4),
-                                            "error": f"{type(exc).__name__}: {exc}"})
+                err: ErrorLine = {"type": "error", "seq": item.seq, "t": round(t0 - self.t_start, 4),
+                                  "error": f"{type(exc).__name__}: {exc}"}
+                self._emit(self.on_record, err)
                 continue
+            raw, roi, detail = out.obstacle, out.score, out.detail
             t1 = time.monotonic()
             with self._lock:
                 confirmed = self.debouncer.update(raw, item.t_capture)
@@ -210,9 +228,7 @@ class Pipeline:
             st.frames_processed += 1
             st.latency_sum_ms += rec.latency_ms
             st.latency_max_ms = max(st.latency_max_ms, rec.latency_ms)
-            self._emit(self.on_record, {"type": "frame", "seq": rec.seq, "t": round(rec.t_capture - self.t_start, 4),
-                                        "raw": rec.raw_obstacle, "confirmed": rec.confirmed, "roi_fraction": round(rec.roi_fraction, 4),
-                                        "latency_ms": round(rec.latency_ms, 3), "perception_ms": round(rec.perception_ms, 3)})
+            self._emit(self.on_record, rec.to_line(self.t_start))
             self._emit(self.on_frame, item.frame, rec, detail)
 
     def _control(self) -> None:
@@ -250,8 +266,9 @@ class Pipeline:
                 else:
                     log.warning("safety state: %s (%.2f s after start)", state, t)
                 self.stats.transitions.append((t, state))
-                self._emit(self.on_record, {"type": "state", "t": round(t, 4), "state": state,
-                                            "rc": None if rc is None else list(rc), "land": rc is None})
+                line: StateLine = {"type": "state", "t": round(t, 4), "state": state,
+                                   "rc": None if rc is None else list(rc), "land": rc is None}
+                self._emit(self.on_record, line)
                 last_state = state
             next_t += period
             delay = next_t - time.monotonic()

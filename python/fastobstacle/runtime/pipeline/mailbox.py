@@ -8,9 +8,10 @@ from dataclasses import dataclass
 import numpy as np
 
 
-@dataclass
+@dataclass(frozen=True)
 class Stamped:
-    """A frame and when it was captured (``time.monotonic()``), with its sequence number."""
+    """A frame and when it was captured (``time.monotonic()``), with its sequence number: what the pipeline's
+    ``perceive`` gets."""
 
     frame: np.ndarray
     t_capture: float

@@ -6,10 +6,17 @@ import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import Protocol
 import numpy as np
 from fastobstacle._core import InvalidInputError
 from fastobstacle._validate import check_number
+
+
+class FrameLink(Protocol):
+    """What :class:`TelloSource` needs of a :class:`~fastobstacle.runtime.tello.link.TelloLink`: the newest
+    decoded RGB frame (the same object until a new one arrives), or None."""
+
+    def frame(self) -> np.ndarray | None: ...
 
 
 # --- frame sources --------------------------------------------------------------------------------------------
@@ -85,7 +92,7 @@ class TelloSource:
     yields each new frame once, with the time the link first saw it. Iterating ends on :meth:`close`; a
     silent stream just yields nothing (the pipeline's video-age check acts on that)."""
 
-    def __init__(self, link: Any, *, poll_s: float = 0.004) -> None:
+    def __init__(self, link: FrameLink, *, poll_s: float = 0.004) -> None:
         if not callable(getattr(link, "frame", None)):
             raise TypeError(f"link: expected a TelloLink (with frame()), got {type(link).__name__}")
         self.link, self.poll_s = link, check_number(poll_s, "poll_s", min=0, min_open=True, max=1)

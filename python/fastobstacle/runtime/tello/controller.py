@@ -4,9 +4,17 @@ from __future__ import annotations
 
 import logging
 import threading
-from typing import Any
+from typing import Protocol
 
 log = logging.getLogger(__name__)
+
+
+class RcLink(Protocol):
+    """What the controller needs of a :class:`~fastobstacle.runtime.tello.link.TelloLink`."""
+
+    def send_rc(self, left_right: float, forward_back: float, up_down: float, yaw: float) -> object: ...
+    def land(self) -> object: ...
+    def state_age(self) -> float: ...
 
 
 class TelloController:
@@ -14,7 +22,7 @@ class TelloController:
     (the drone answers only once it is down, seconds later), so the control loop keeps its rate;
     ``link_age_s()`` is the age of the newest state packet."""
 
-    def __init__(self, link: Any) -> None:
+    def __init__(self, link: RcLink) -> None:
         for name in ("send_rc", "land", "state_age"):
             if not callable(getattr(link, name, None)):
                 raise TypeError(f"link: expected a TelloLink (with {name}()), got {type(link).__name__}")
