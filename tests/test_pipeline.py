@@ -486,3 +486,69 @@ def test_the_recorders_json_lines_keep_their_schema(tmp_path):
     ]
     for kind, cls in (("state", R.StateLine), ("command", R.CommandLine), ("pose", R.PoseLine)):
         assert set(next(g for g in got if g["type"] == kind)) == set(typing.get_type_hints(cls))
+
+
+class FakeClock:
+    """A clock that only moves when something sleeps or a test says so."""
+
+    def __init__(self, t: float = 100.0) -> None:
+        self.t = t
+        self.sleeps: list[float] = []
+
+    def __call__(self) -> float:
+        return self.t
+
+    def sleep(self, s: float) -> None:
+        self.sleeps.append(round(s, 9))
+        self.t += s
+
+
+def test_paced_holds_each_item_to_its_slot_on_a_fake_clock():
+    from fastobstacle.runtime.pipeline.sources import paced
+
+    clock = FakeClock()
+    got = []
+    for item in paced("abcd", 10.0, clock=clock, sleep=clock.sleep):
+        got.append((item, round(clock() - 100.0, 9)))
+    assert got == [("a", 0.0), ("b", 0.1), ("c", 0.2), ("d", 0.3)]     # item k at t0 + k / fps
+    assert clock.sleeps == [0.1, 0.1, 0.1]                                # the first one at once
+
+    # A consumer that takes 0.25 s over the first item: the late ones come at once, then the schedule holds.
+    clock = FakeClock()
+    got = []
+    for item in paced(range(5), 10.0, clock=clock, sleep=clock.sleep):
+        got.append((item, round(clock() - 100.0, 9)))
+        if item == 0:
+            clock.t += 0.25
+    assert got == [(0, 0.0), (1, 0.25), (2, 0.25), (3, 0.3), (4, 0.4)]
+    assert clock.sleeps == [0.05, 0.1]
+
+    clock = FakeClock()
+    assert list(paced([1, 2, 3], 10.0, realtime=False, clock=clock, sleep=clock.sleep)) == [1, 2, 3]
+    assert clock.sleeps == []
+    with pytest.raises(InvalidInputError, match="fps"):
+        next(paced([1], 0.0))
+    with pytest.raises(TypeError, match="fps"):
+        next(paced([1], "30"))
+
+
+def test_the_frame_sources_are_paced_by_paced(tmp_path):
+    """The paced sources go through the one helper (patched here: no wall-clock timing)."""
+    import fastobstacle.runtime.pipeline.sources as sources
+
+    calls = []
+    real = sources.paced
+
+    def spy(items, fps, **kw):
+        calls.append((fps, kw.get("realtime", True)))
+        return real(items, fps, realtime=False)
+
+    for k in range(2):
+        cv2.imwrite(str(tmp_path / f"{k}.png"), np.zeros((8, 8, 3), np.uint8))
+    sources.paced = spy
+    try:
+        assert len(list(sources.array_source(frames(3), fps=7.0))) == 3
+        assert len(list(sources.image_folder_source(tmp_path, fps=5.0, realtime=False))) == 2
+    finally:
+        sources.paced = real
+    assert calls == [(7.0, True), (5.0, False)]

@@ -35,7 +35,7 @@ from fastobstacle.obstacles.debounce import DebounceConfig
 from fastobstacle.runtime.pipeline.loop import Pipeline
 from fastobstacle.runtime.pipeline.safety import SafetyConfig
 from fastobstacle.runtime.tello.controller import TelloController
-from fastobstacle.runtime.pipeline.sources import TelloSource
+from fastobstacle.runtime.pipeline.sources import TelloSource, paced
 from collections.abc import Iterator
 from fastobstacle.runtime.recorder import FlightRecorder
 from fastobstacle.obstacles.config import PERCEPTIONS, PRESETS, obstacle_config
@@ -509,10 +509,7 @@ def sim_flight_source(flight: Flight, camera: CameraConfig | None = None, *, fps
 
     check_number(fps, "fps", min=0, min_open=True)
     camera = sim.CameraConfig(320, 240) if camera is None else camera
-    t0 = time.monotonic()
-    for k, (t, frame, _label) in enumerate(sim.fly(flight, camera, fps=fps)):
-        if realtime:
-            time.sleep(max(0.0, t0 + k / fps - time.monotonic()))
+    for _t, frame, _label in paced(sim.fly(flight, camera, fps=fps), fps, realtime=realtime):
         if depth_out is not None:
             depth_out["depth"] = frame.depth
         yield frame.rgb, time.monotonic()

@@ -23,6 +23,7 @@ _EXPORTS = {
     "RC": ".safety",
     "SafetyPolicy": ".safety",
     "sources": ".sources",
+    "paced": ".sources",
     "video_file_source": ".sources",
     "camera_source": ".sources",
     "image_folder_source": ".sources",

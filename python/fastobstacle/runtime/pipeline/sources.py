@@ -4,12 +4,33 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
-from typing import Protocol
+from typing import Protocol, TypeVar
 import numpy as np
 from fastobstacle._core import InvalidInputError
 from fastobstacle._validate import check_number
+
+
+T = TypeVar("T")
+
+
+def paced(items: Iterable[T], fps: float, *, realtime: bool = True, clock: Callable[[], float] = time.monotonic,
+          sleep: Callable[[float], object] = time.sleep) -> Iterator[T]:
+    """``items``, the ``k``-th not before ``t0 + k / fps`` (``t0``: when pacing started), the one pacing loop of
+    every frame source. A consumer that falls behind gets the late items at once, until it has caught up with
+    the schedule (the schedule does not slip). ``realtime=False`` passes the items through unpaced. ``clock``
+    and ``sleep`` are for tests."""
+    fps = check_number(fps, "fps", min=0, min_open=True)
+    if not realtime:
+        yield from items
+        return
+    t0 = clock()
+    for k, item in enumerate(items):
+        delay = t0 + k / fps - clock()
+        if delay > 0:
+            sleep(delay)
+        yield item
 
 
 class FrameLink(Protocol):
@@ -29,16 +50,16 @@ def video_file_source(path: str | Path, *, realtime: bool = True) -> Iterator[tu
     if not cap.isOpened():
         raise InvalidInputError(f"path: cannot open video {path}")
     fps = cap.get(cv2.CAP_PROP_FPS) or 30.0
-    t0 = time.monotonic()
-    k = 0
-    try:
+
+    def read() -> Iterator[np.ndarray]:
         while True:
             ok, bgr = cap.read()
             if not ok:
                 return
-            if realtime:
-                time.sleep(max(0.0, t0 + k / fps - time.monotonic()))
-            k += 1
+            yield bgr
+
+    try:
+        for bgr in paced(read(), fps, realtime=realtime):
             yield np.ascontiguousarray(bgr[..., ::-1]), time.monotonic()
     finally:
         cap.release()
@@ -68,10 +89,7 @@ def image_folder_source(folder: str | Path, *, fps: float = 10.0, realtime: bool
     files = sorted(p for p in Path(folder).iterdir() if p.suffix.lower() in (".png", ".jpg", ".jpeg"))
     if not files:
         raise InvalidInputError(f"folder: {folder} holds no .png or .jpg images")
-    t0 = time.monotonic()
-    for k, p in enumerate(files):
-        if realtime:
-            time.sleep(max(0.0, t0 + k / fps - time.monotonic()))
+    for p in paced(files, fps, realtime=realtime):
         bgr = cv2.imread(str(p), cv2.IMREAD_COLOR)
         if bgr is None:
             raise InvalidInputError(f"folder: cannot read {p}")
@@ -80,10 +98,7 @@ def image_folder_source(folder: str | Path, *, fps: float = 10.0, realtime: bool
 
 def array_source(frames: list[np.ndarray], *, fps: float = 30.0, realtime: bool = True) -> Iterator[tuple[np.ndarray, float]]:
     """Frames from memory (RGB), at ``fps``."""
-    t0 = time.monotonic()
-    for k, f in enumerate(frames):
-        if realtime:
-            time.sleep(max(0.0, t0 + k / fps - time.monotonic()))
+    for f in paced(frames, fps, realtime=realtime):
         yield f, time.monotonic()
 
 
