@@ -66,3 +66,28 @@ def test_invalid_input_error_is_a_value_error_and_a_fastobstacle_error():
     from fastobstacle.errors import FastObstacleError
 
     assert issubclass(InvalidInputError, ValueError) and issubclass(InvalidInputError, FastObstacleError)
+
+
+def test_runtime_configs_tell_wrong_types_from_bad_values():
+    from fastobstacle.obstacles.debounce import DebounceConfig
+    from fastobstacle.runtime.fake_tello.config import FakeTelloConfig, Faults
+    from fastobstacle.runtime.pipeline.safety import SafetyConfig
+    from fastobstacle.runtime.pipeline.sources import TelloSource
+
+    cases = [
+        (lambda: SafetyConfig(video_timeout_s="1"), TypeError, "video_timeout_s"),
+        (lambda: SafetyConfig(video_timeout_s=-1), InvalidInputError, "video_timeout_s"),
+        (lambda: SafetyConfig(back_off_speed=30.0), TypeError, "back_off_speed"),
+        (lambda: SafetyConfig(enabled="yes"), TypeError, "enabled"),
+        (lambda: DebounceConfig(on_after_s=None), TypeError, "on_after_s"),
+        (lambda: DebounceConfig(off_after_s=math.inf), InvalidInputError, "off_after_s"),
+        (lambda: Faults(state_loss="0.1"), TypeError, "state_loss"),
+        (lambda: Faults(state_loss=2), InvalidInputError, "state_loss"),
+        (lambda: FakeTelloConfig(video_size=(320.0, 240)), TypeError, "video_size"),
+        (lambda: FakeTelloConfig(keyframe_interval=0), InvalidInputError, "keyframe_interval"),
+        (lambda: FakeTelloConfig(battery_start=150), InvalidInputError, "battery_start"),
+        (lambda: TelloSource(object()), TypeError, "link"),
+    ]
+    for make, exc, name in cases:
+        with pytest.raises(exc, match=name):
+            make()

@@ -40,7 +40,7 @@ from dataclasses import dataclass, field, replace
 import cv2
 import numpy as np
 
-from fastobstacle._validate import as_int, check_number
+from fastobstacle._validate import as_int, check_instance, check_number
 from fastobstacle._core import InvalidInputError
 from fastobstacle.geometry.camera import TELLO_HFOV_DEG, Pinhole
 
@@ -305,10 +305,9 @@ class MotionParallax:
 
     def __init__(self, config: ParallaxConfig = ParallaxConfig(), *, camera: Pinhole | None = None,
                  history_s: float = 1.0) -> None:
-        if not isinstance(config, ParallaxConfig):
-            raise TypeError(f"config: expected a ParallaxConfig, got {type(config).__name__}")
-        if camera is not None and not isinstance(camera, Pinhole):
-            raise TypeError(f"camera: expected a fastobstacle.camera.Pinhole, got {type(camera).__name__}")
+        check_instance(config, "config", ParallaxConfig)
+        if camera is not None:
+            check_instance(camera, "camera", Pinhole)
         h = check_number(history_s, "history_s", min=0, min_open=True)
         self.config = config
         self.camera = camera

@@ -48,7 +48,9 @@ if TYPE_CHECKING:
     from fastobstacle.runtime.fake_tello.physics import Pose
     from fastobstacle.sim.datasets import Flight
     from fastobstacle.sim.geometry import CameraConfig
+    from fastobstacle.obstacles.monocular import MonocularObstacleDetector
     from fastobstacle.sim.scene import Scene
+    from fastobstacle.sim.world import World
 
 log = logging.getLogger(__name__)
 
@@ -84,8 +86,8 @@ class SimHooks:
         self.camera = camera
         self.body_radius = check_number(body_radius, "body_radius", min=0, min_open=True)
         self._lock = threading.Lock()
-        self._world = None
-        self._retired: list = []
+        self._world: World | None = None
+        self._retired: list[World] = []
         self._geoms: list[tuple] = []
         self.last_depth: np.ndarray | None = None
         self.frames = 0
@@ -333,7 +335,7 @@ class SimSession:
             self.fake.stop()
             self.hooks.close()
             raise
-        self._detector = None
+        self._detector: MonocularObstacleDetector | None = None
 
     def perceive_fn(self, config: FlyConfig, obstacle_cfg: ObstacleConfig) -> Perceive:
         if config.perception == "oracle":
@@ -354,7 +356,8 @@ class SimSession:
 
         if self._detector is None or self._detector.obstacles.config != obstacle_cfg:
             self._detector = MonocularObstacleDetector(DepthModel.default(threads=config.threads), obstacle_cfg)
-        return link_perception(self._detector, self.link, motion_cue=config.motion_cue, stop_distance=config.stop_distance,
+        detector = self._detector
+        return link_perception(detector, self.link, motion_cue=config.motion_cue, stop_distance=config.stop_distance,
                                camera=self.camera.pinhole())
 
     def run(self, scenario: Scenario, *, safety: bool = True, config: FlyConfig | None = None,

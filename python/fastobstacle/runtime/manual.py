@@ -60,8 +60,9 @@ def rc_from_key(key: int) -> tuple[int, int, int, int] | str | None:
     if arrow == "down":
         return (0, -s, 0, 0)
     ch = chr(key & 0xFF) if 0 <= key & 0xFF < 128 and key < 256 else ""
-    return {"w": (0, 0, s, 0), "s": (0, 0, -s, 0), "a": (0, 0, 0, -s), "d": (0, 0, 0, s),
-            "1": "takeoff", "2": "land", "\x1b": "quit"}.get(ch)
+    keys: dict[str, tuple[int, int, int, int] | str] = {"w": (0, 0, s, 0), "s": (0, 0, -s, 0), "a": (0, 0, 0, -s),
+                                                        "d": (0, 0, 0, s), "1": "takeoff", "2": "land", "\x1b": "quit"}
+    return keys.get(ch)
 
 
 class KeyPilot:

@@ -97,8 +97,8 @@ class FakeTelloConfig:
             w, h = self.video_size
         except (TypeError, ValueError):
             raise TypeError(f"video_size: expected (width, height), got {self.video_size!r}") from None
-        if isinstance(w, bool) or isinstance(h, bool) or not (isinstance(w, int) and isinstance(h, int)):
-            raise TypeError(f"video_size: expected integers (width, height), got {self.video_size!r}")
+        check_int(w, "video_size[0] (width)")
+        check_int(h, "video_size[1] (height)")
         if w < 16 or h < 16 or w % 2 or h % 2:
             raise InvalidInputError(f"video_size: expected even integers ≥ 16 (H.264 4:2:0), got {self.video_size!r}")
         for name in ("fps", "state_hz", "auto_land_s", "takeoff_height_m", "takeoff_speed_mps", "land_speed_mps",

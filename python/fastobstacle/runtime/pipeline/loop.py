@@ -36,7 +36,7 @@ import time
 from collections import deque
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, Protocol, Union
 import numpy as np
 from fastobstacle._core import InvalidInputError
 from fastobstacle._validate import check_callable, check_instance, check_int, check_number
@@ -49,10 +49,24 @@ from fastobstacle.runtime.pipeline.safety import RC, SafetyConfig, SafetyPolicy
 log = logging.getLogger(__name__)
 
 
-class Controller(Protocol):
+class AgeController(Protocol):
+    """A controller that tells the age of its newest sign of the drone (the policy applies ``link_timeout_s``)."""
+
     def send_rc(self, lr: int, fb: int, ud: int, yaw: int) -> None: ...
     def land(self) -> None: ...
-    def link_alive(self) -> bool: ...   # or link_age_s() -> float, preferred when present
+    def link_age_s(self) -> float: ...
+
+
+class AliveController(Protocol):
+    """A controller that only tells whether the link is alive."""
+
+    def send_rc(self, lr: int, fb: int, ud: int, yaw: int) -> None: ...
+    def land(self) -> None: ...
+    def link_alive(self) -> bool: ...
+
+
+#: What the pipeline commands: ``link_age_s()`` is preferred when a controller has both.
+Controller = Union[AgeController, AliveController]
 
 
 @dataclass
@@ -176,7 +190,7 @@ class Pipeline:
         age_fn = getattr(c, "link_age_s", None)
         if callable(age_fn):
             return float(age_fn()) <= self.policy.config.link_timeout_s
-        return bool(c.link_alive())
+        return bool(getattr(c, "link_alive")())   # the constructor checked one of the two
 
     def video_age_s(self, now: float | None = None) -> float:
         """Seconds since the capture time of the newest frame that got a decision (since start before any)."""

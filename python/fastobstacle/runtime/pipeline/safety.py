@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 from fastobstacle._core import InvalidInputError
-from fastobstacle._validate import check_int, check_number
+from fastobstacle._validate import check_bool, check_int, check_number
 
 
 Action = Literal["hover", "back_off", "land"]
@@ -36,8 +36,7 @@ class SafetyConfig:
         for name in ("video_timeout_s", "link_timeout_s", "back_off_s"):
             check_number(getattr(self, name), name, min=0, min_open=True)
         check_int(self.back_off_speed, "back_off_speed", min=1, max=100)
-        if not isinstance(self.enabled, bool):
-            raise TypeError(f"enabled: expected a bool, got {self.enabled!r}")
+        check_bool(self.enabled, "enabled")
 
 
 RC = tuple[int, int, int, int]  # left/right, forward/back, up/down, yaw, each −100..100
