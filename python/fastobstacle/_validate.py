@@ -1,4 +1,4 @@
-"""Checks and conversions for arrays entering the Rust core.
+"""Checks and conversions for arrays entering the Rust core, and the one set of scalar validators.
 
 Everything here is O(1) in the array size except the copies that are unavoidable: a non-contiguous or
 negative-stride view, or a non-native byte order, is copied once into a C-contiguous native array (the

@@ -24,7 +24,7 @@ import threading
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 import cv2
 import numpy as np
 from fastobstacle._core import InvalidInputError

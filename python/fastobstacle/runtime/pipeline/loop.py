@@ -38,7 +38,6 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any, Protocol, Union
 import numpy as np
-from fastobstacle._core import InvalidInputError
 from fastobstacle._validate import check_callable, check_instance, check_int, check_number
 from fastobstacle.obstacles.debounce import DebounceConfig, Debouncer
 from fastobstacle.obstacles.decision import Perceive, Perception
