@@ -165,7 +165,7 @@ def test_an_obstacle_is_released_only_after_clear_travel():
     img = texture(7)
     mp = MotionParallax(ParallaxConfig(release_travel_m=0.15))
     z_start, fps = 2.3, 30.0
-    t, z, k = 0.0, z_start, 0
+    z, k = z_start, 0
     seen = False
     while z > 1.3:
         z -= 0.6 / fps

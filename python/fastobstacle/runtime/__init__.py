@@ -24,6 +24,7 @@ _EXPORTS = {
     "KeyPilot": ".manual",
     "fly_tello": ".manual",
     "pipeline": ".pipeline",
+    "records": ".records",
     "recorder": ".recorder",
     "FlightRecorder": ".recorder",
     "soak": ".soak",

@@ -24,21 +24,33 @@ import threading
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 import cv2
 import numpy as np
 from fastobstacle._core import InvalidInputError
+from fastobstacle._validate import check_int, check_number
 from fastobstacle.obstacles.config import ObstacleConfig
 from fastobstacle.obstacles.algorithm1 import ObstacleDetector
-from fastobstacle.runtime.pipeline.debounce import DebounceConfig
+from fastobstacle.obstacles.debounce import DebounceConfig
 from fastobstacle.runtime.pipeline.loop import Pipeline
 from fastobstacle.runtime.pipeline.safety import SafetyConfig
 from fastobstacle.runtime.tello.controller import TelloController
-from fastobstacle.runtime.pipeline.sources import TelloSource
+from fastobstacle.runtime.pipeline.sources import TelloSource, paced
 from collections.abc import Iterator
 from fastobstacle.runtime.recorder import FlightRecorder
 from fastobstacle.obstacles.config import PERCEPTIONS, PRESETS, obstacle_config
+from fastobstacle.obstacles.decision import Perceive, Perception
 from fastobstacle.obstacles.fusion import link_perception
+from fastobstacle.runtime.pipeline.mailbox import Stamped
+
+if TYPE_CHECKING:
+    from fastobstacle.runtime.fake_tello.config import FakeTelloConfig
+    from fastobstacle.runtime.fake_tello.physics import Pose
+    from fastobstacle.sim.datasets import Flight
+    from fastobstacle.sim.geometry import CameraConfig
+    from fastobstacle.obstacles.monocular import MonocularObstacleDetector
+    from fastobstacle.sim.scene import Scene
+    from fastobstacle.sim.world import World
 
 log = logging.getLogger(__name__)
 
@@ -70,19 +82,17 @@ class SimHooks:
     :meth:`set_scene` (moving obstacles are not part of the closed-loop scenarios), so the two never share
     MuJoCo state."""
 
-    def __init__(self, camera: Any, *, body_radius: float = 0.15) -> None:
-        if not (isinstance(body_radius, (int, float)) and math.isfinite(body_radius) and body_radius > 0):
-            raise InvalidInputError(f"body_radius: must be a finite number > 0, got {body_radius!r}")
+    def __init__(self, camera: CameraConfig, *, body_radius: float = 0.15) -> None:
         self.camera = camera
-        self.body_radius = float(body_radius)
+        self.body_radius = check_number(body_radius, "body_radius", min=0, min_open=True)
         self._lock = threading.Lock()
-        self._world = None
-        self._retired: list = []
+        self._world: World | None = None
+        self._retired: list[World] = []
         self._geoms: list[tuple] = []
         self.last_depth: np.ndarray | None = None
         self.frames = 0
 
-    def set_scene(self, scene: Any) -> None:
+    def set_scene(self, scene: Scene) -> None:
         from fastobstacle import sim
 
         world = sim.World(scene, self.camera)
@@ -97,7 +107,7 @@ class SimHooks:
             self._geoms = geoms
             self.last_depth = None
 
-    def render(self, pose: Any) -> np.ndarray:
+    def render(self, pose: Pose) -> np.ndarray:
         with self._lock:
             retired, self._retired = self._retired, []
             world = self._world
@@ -179,11 +189,11 @@ class Scenario:
     name: str
     category: str
     seed: int
-    scene: Any
+    scene: Scene
     start: tuple[float, float, float]
 
 
-def _has_glass(scene: Any) -> bool:
+def _has_glass(scene: Scene) -> bool:
     return any(p.category == "window" for ob in scene.obstacles for p in ob.parts)
 
 
@@ -194,8 +204,7 @@ def scenarios(n: int, *, seed: int = 0, kinds: tuple[str, ...] = ("static", "wal
     not in the rendered depth, so no depth-based perception sees them (SPEC §8's window misses)."""
     from fastobstacle import sim
 
-    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-        raise InvalidInputError(f"n: expected an integer ≥ 1, got {n!r}")
+    check_int(n, "n", min=1)
     for k in kinds:
         if k not in ("static", "walls_windows"):
             raise InvalidInputError(f"kinds: {k!r} is not one of ('static', 'walls_windows')")
@@ -264,16 +273,14 @@ class FlyConfig:
     record_video: bool = True
 
     def __post_init__(self) -> None:
-        if isinstance(self.speed, bool) or not isinstance(self.speed, int) or not 1 <= self.speed <= 100:
-            raise InvalidInputError(f"speed: expected an rc value in 1..100, got {self.speed!r}")
+        check_int(self.speed, "speed", min=1, max=100)
         if self.perception not in PERCEPTIONS:
             raise InvalidInputError(f"perception: expected one of {PERCEPTIONS}, got {self.perception!r}")
         if self.preset not in PRESETS:
             raise InvalidInputError(f"preset: expected one of {PRESETS}, got {self.preset!r}")
         for name in ("stop_distance", "fps", "max_time_s", "settle_s", "still_mps", "body_radius"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise InvalidInputError(f"{name}: must be a finite number > 0, got {v!r}")
+            check_number(getattr(self, name), name, min=0, min_open=True)
+        check_int(self.threads, "threads", min=1)
 
 
 @dataclass
@@ -321,7 +328,7 @@ class SimSession:
     """FakeTello + TelloLink (the real djitellopy) + :class:`SimHooks`, shared by a series of runs (the video
     stream and the decoder stay up; each run swaps the scene and puts the drone at its start)."""
 
-    def __init__(self, config: FlyConfig = FlyConfig(), *, fake_config: Any = None) -> None:
+    def __init__(self, config: FlyConfig = FlyConfig(), *, fake_config: FakeTelloConfig | None = None) -> None:
         from fastobstacle import sim
         from fastobstacle.runtime.tello.link import TelloLink, TelloLinkConfig
         from fastobstacle.runtime.fake_tello.server import FakeTello
@@ -346,29 +353,29 @@ class SimSession:
             self.fake.stop()
             self.hooks.close()
             raise
-        self._detector = None
+        self._detector: MonocularObstacleDetector | None = None
 
-    def perceive_fn(self, config: FlyConfig, obstacle_cfg: ObstacleConfig):
+    def perceive_fn(self, config: FlyConfig, obstacle_cfg: ObstacleConfig) -> Perceive:
         if config.perception == "oracle":
             det = ObstacleDetector(obstacle_cfg)
             hooks = self.hooks
 
-            def oracle(frame: np.ndarray):
+            def oracle(frame: Stamped) -> Perception:
                 # The simulator's true depth of the newest rendered frame (a few ms newer than ``frame``).
                 d = hooks.oracle_depth()
                 if d is None:
                     raise RuntimeError("oracle: no rendered depth yet")
                 if d.shape != (240, 320):
                     d = cv2.resize(d, (320, 240), interpolation=cv2.INTER_NEAREST)
-                r = det.detect(d)
-                return r.obstacle, r.roi_fraction, r
+                return Perception.of(det.detect(d))
             return oracle
         from fastobstacle.depth.model import DepthModel
         from fastobstacle.obstacles.monocular import MonocularObstacleDetector
 
         if self._detector is None or self._detector.obstacles.config != obstacle_cfg:
             self._detector = MonocularObstacleDetector(DepthModel.default(threads=config.threads), obstacle_cfg)
-        return link_perception(self._detector, self.link, motion_cue=config.motion_cue, stop_distance=config.stop_distance,
+        detector = self._detector
+        return link_perception(detector, self.link, motion_cue=config.motion_cue, stop_distance=config.stop_distance,
                                camera=self.camera.pinhole())
 
     def run(self, scenario: Scenario, *, safety: bool = True, config: FlyConfig | None = None,
@@ -453,7 +460,7 @@ class SimSession:
             frames_processed=stats.frames_processed, frames_dropped=stats.frames_dropped,
             collision_with=self.hooks.nearest_category(end_pos) if outcome == "collision" else None, motion_cue=motion)
         if rec is not None:
-            rec.record({"type": "summary", **res.to_dict()})
+            rec.summary(res.to_dict())
             rec.close()
             res.files = [str(rec.jsonl_path)] + ([str(rec.video_path)] if rec.frames_written else [])
         log.info("run %s: %s, clearance %.2f m", name, outcome, clearance)
@@ -469,7 +476,7 @@ class SimSession:
     def __enter__(self) -> SimSession:
         return self
 
-    def __exit__(self, *exc: Any) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
 
@@ -522,20 +529,16 @@ def _describe(values: list[float]) -> dict | None:
             "mean": round(float(v.mean()), 3)}
 
 
-def sim_flight_source(flight: Any, camera: Any = None, *, fps: float = 10.0, realtime: bool = True,
+def sim_flight_source(flight: Flight, camera: CameraConfig | None = None, *, fps: float = 10.0, realtime: bool = True,
                       depth_out: dict | None = None) -> Iterator[tuple[np.ndarray, float]]:
     """RGB frames of a simulated flight (``fastobstacle.sim.make_flight``) rendered along its trajectory, at
     ``fps``. With ``depth_out`` (a dict), the ground-truth depth of the frame just yielded is stored under
     ``"depth"`` (for an oracle perception in the same thread order)."""
     from fastobstacle import sim
 
-    if not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
-        raise InvalidInputError(f"fps: must be a finite number > 0, got {fps!r}")
+    check_number(fps, "fps", min=0, min_open=True)
     camera = sim.CameraConfig(320, 240) if camera is None else camera
-    t0 = time.monotonic()
-    for k, (t, frame, _label) in enumerate(sim.fly(flight, camera, fps=fps)):
-        if realtime:
-            time.sleep(max(0.0, t0 + k / fps - time.monotonic()))
+    for _t, frame, _label in paced(sim.fly(flight, camera, fps=fps), fps, realtime=realtime):
         if depth_out is not None:
             depth_out["depth"] = frame.depth
         yield frame.rgb, time.monotonic()
