@@ -14,7 +14,8 @@ import pytest
 
 from fastobstacle import InvalidInputError
 from fastobstacle.obstacles.debounce import DebounceConfig, Debouncer, debounce_events
-from fastobstacle.runtime.pipeline.mailbox import LatestFrame, Stamped
+from fastobstacle.obstacles.decision import Stamped
+from fastobstacle.runtime.pipeline.mailbox import LatestFrame
 from fastobstacle.obstacles.decision import Perception
 from fastobstacle.runtime.pipeline.loop import Pipeline
 from fastobstacle.runtime.pipeline.safety import SafetyConfig, SafetyPolicy

@@ -77,6 +77,9 @@ _EXPORTS = {
     "project_points_numpy": "fastobstacle.geometry.projection",
     # obstacles
     "ObstacleConfig": "fastobstacle.obstacles.config",
+    "Decision": "fastobstacle.obstacles.decision",
+    "Perception": "fastobstacle.obstacles.decision",
+    "Stamped": "fastobstacle.obstacles.decision",
     "ClusterStats": "fastobstacle.obstacles.algorithm1",
     "ObstacleDetector": "fastobstacle.obstacles.algorithm1",
     "ObstacleResult": "fastobstacle.obstacles.algorithm1",
@@ -103,6 +106,7 @@ _EXPORTS = {
     "DroneConfig": "fastobstacle.detection.drones",
     "DroneFinder": "fastobstacle.detection.drones",
     # subpackages and modules
+    "errors": "fastobstacle.errors",
     "geometry": "fastobstacle.geometry",
     "obstacles": "fastobstacle.obstacles",
     "depth": "fastobstacle.depth",

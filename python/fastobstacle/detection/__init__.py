@@ -5,6 +5,8 @@ metrics and the Darknet → ONNX converter (:mod:`.darknet`).
 from fastobstacle._lazy import attach
 
 _EXPORTS = {
+    "batch": ".batch",
+    "detect_drone_frames": ".batch",
     "darknet": ".darknet",
     "detector": ".detector",
     "DetectorConfig": ".detector",
@@ -20,8 +22,6 @@ _EXPORTS = {
     "DroneConfig": ".drones",
     "DroneFinder": ".drones",
     "build_finders": ".drones",
-    "batch": ".batch",
-    "detect_drone_frames": ".batch",
     "metrics": ".metrics",
     "DetectionMetrics": ".metrics",
     "ImageMatches": ".metrics",
@@ -29,6 +29,9 @@ _EXPORTS = {
     "evaluate": ".metrics",
     "match_image": ".metrics",
     "precision_recall_curve": ".metrics",
+    "plot": ".plot",
+    "class_colour": ".plot",
+    "draw_detections": ".plot",
 }
 
 __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)

@@ -4,12 +4,15 @@
 from fastobstacle._lazy import attach
 
 _EXPORTS = {
+    "demo": ".demo",
+    "monocular_demo": ".demo",
     "depth": ".depth",
     "evaluate": ".depth",
     "baselines": ".depth",
     "format_table": ".depth",
     "write_json": ".depth",
     "detect": ".detect",
+    "AP_CONF": ".detect",
     "DISTANCE_BINS": ".detect",
     "THESIS": ".detect",
     "DroneSet": ".detect",
@@ -20,9 +23,6 @@ _EXPORTS = {
     "recall_plot": ".detect",
     "write_report": ".detect",
     "INPUTS": ".detect",
-    "demo": ".demo",
-    "monocular_demo": ".demo",
-    "AP_CONF": ".detect",
     "flights": ".flights",
     "COUNTS": ".flights",
     "PAPER": ".flights",

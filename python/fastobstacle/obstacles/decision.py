@@ -4,6 +4,7 @@
   evidence behind it, in [0, 1]) and ``timings_ms``. :class:`~fastobstacle.obstacles.algorithm1.ObstacleResult`,
   :class:`~fastobstacle.obstacles.monocular.MonocularResult`, :class:`~fastobstacle.obstacles.parallax.ParallaxResult`
   and :class:`~fastobstacle.obstacles.fusion.FusedDetail` all satisfy it.
+- :class:`Stamped` — what ``perceive`` gets: a frame with its capture time and sequence number.
 - :class:`Perception` — what a pipeline ``perceive(frame: Stamped)`` function returns: the raw decision, its
   score (the ROI share the recorder writes as ``roi_fraction``) and the detail object it came from.
 """
@@ -12,12 +13,20 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol, runtime_checkable
+
+import numpy as np
+from typing import Protocol, runtime_checkable
 
 from fastobstacle._validate import check_bool, check_number
 
-if TYPE_CHECKING:
-    from fastobstacle.runtime.pipeline.mailbox import Stamped
+@dataclass(frozen=True)
+class Stamped:
+    """A frame and when it was captured (``time.monotonic()``), with its sequence number: what the pipeline's
+    ``perceive`` gets."""
+
+    frame: np.ndarray
+    t_capture: float
+    seq: int
 
 
 @runtime_checkable

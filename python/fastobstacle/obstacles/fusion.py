@@ -19,7 +19,7 @@ if TYPE_CHECKING:
     from fastobstacle.geometry.camera import Pinhole
     from fastobstacle.obstacles.monocular import MonocularResult
     from fastobstacle.obstacles.parallax import MotionParallax, ParallaxResult
-    from fastobstacle.runtime.pipeline.mailbox import Stamped
+    from fastobstacle.obstacles.decision import Stamped
 
 class MonocularDetector(Protocol):
     """What the adapters need of a :class:`~fastobstacle.obstacles.monocular.MonocularObstacleDetector`."""

@@ -41,7 +41,7 @@ from fastobstacle.runtime.recorder import FlightRecorder
 from fastobstacle.obstacles.config import PERCEPTIONS, PRESETS, obstacle_config
 from fastobstacle.obstacles.decision import Perceive, Perception
 from fastobstacle.obstacles.fusion import link_perception
-from fastobstacle.runtime.pipeline.mailbox import Stamped
+from fastobstacle.obstacles.decision import Stamped
 
 if TYPE_CHECKING:
     from fastobstacle.runtime.fake_tello.config import FakeTelloConfig

@@ -17,7 +17,7 @@ from fastobstacle.runtime.recorder import FlightRecorder
 from fastobstacle.runtime.closed_loop import _free_port
 from fastobstacle.obstacles.decision import Perceive, Perception
 from fastobstacle.obstacles.fusion import link_perception
-from fastobstacle.runtime.pipeline.mailbox import Stamped
+from fastobstacle.obstacles.decision import Stamped
 from fastobstacle.obstacles.config import obstacle_config
 
 log = logging.getLogger(__name__)

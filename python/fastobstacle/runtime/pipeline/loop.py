@@ -14,7 +14,7 @@ Pieces, each usable alone:
 - :class:`Pipeline` — the threads, the per-frame latency from capture to decision, and the record of it all.
 
 Frame sources yield ``(frame_rgb, capture_time)`` with ``time.monotonic()`` clocks; the perception function
-gets each newest frame as a :class:`~fastobstacle.runtime.pipeline.mailbox.Stamped` (frame, capture time,
+gets each newest frame as a :class:`~fastobstacle.obstacles.decision.Stamped` (frame, capture time,
 sequence number) and returns a :class:`~fastobstacle.obstacles.decision.Perception`; see the ``*_source``
 functions (``sim_flight_source`` renders the simulated world) and :class:`TelloSource`. A controller is anything with
 ``send_rc(lr, fb, ud, yaw)``, ``land()`` and either ``link_age_s() -> float`` (seconds since the last sign of

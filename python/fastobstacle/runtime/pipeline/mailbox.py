@@ -4,18 +4,10 @@ from __future__ import annotations
 
 import threading
 import time
-from dataclasses import dataclass
+
 import numpy as np
 
-
-@dataclass(frozen=True)
-class Stamped:
-    """A frame and when it was captured (``time.monotonic()``), with its sequence number: what the pipeline's
-    ``perceive`` gets."""
-
-    frame: np.ndarray
-    t_capture: float
-    seq: int
+from fastobstacle.obstacles.decision import Stamped
 
 
 class LatestFrame:

@@ -5,6 +5,7 @@ from fastobstacle._lazy import attach
 
 _EXPORTS = {
     "controller": ".controller",
+    "RcLink": ".controller",
     "TelloController": ".controller",
     "link": ".link",
     "TELLO_ADDRESS": ".link",
