@@ -10,6 +10,7 @@ from __future__ import annotations
 import ipaddress
 import math
 from collections.abc import Iterable
+from typing import cast
 
 import numpy as np
 
@@ -50,7 +51,7 @@ def as_2d(value: object, name: str, dtypes: tuple[type, ...], *, allow_empty: bo
 def as_pair(value: object, name: str, *, kind: type = float) -> tuple:
     """A 2-tuple of numbers, or a clear error."""
     try:
-        a, b = value  # type: ignore[misc]
+        a, b = cast("Iterable[object]", value)  # not iterable or not 2 long: the except below
     except (TypeError, ValueError):
         raise TypeError(f"{name}: expected a pair of numbers, got {value!r}") from None
     for x in (a, b):

@@ -22,7 +22,7 @@ class ColorImage(np.ndarray):
     """An ``ndarray`` that remembers its channel order (``.color``). Slicing keeps the tag; arithmetic
     drops nothing you rely on, but any function of this library checks it against its ``color`` argument."""
 
-    color: str
+    color: ColorOrder | None  # None on a view of an untagged array
 
     def __new__(cls, array: np.ndarray, color: ColorOrder) -> ColorImage:
         if color not in COLOR_ORDERS:

@@ -77,9 +77,9 @@ def procedural(kind: str, seed: int, size: int = TEXTURE_SIZE) -> np.ndarray:
         grout = ((xx * n) % 1 < 0.05) | ((yy * n) % 1 < 0.05)
         t = np.where(grout, 1.0, 0.15 * noise)
     else:  # stripes
-        n = rng.uniform(3, 12)
+        periods = rng.uniform(3, 12)
         angle = rng.uniform(0, np.pi)
-        t = (np.sin(2 * np.pi * n * (np.cos(angle) * xx + np.sin(angle) * yy)) > 0).astype(np.float64)
+        t = (np.sin(2 * np.pi * periods * (np.cos(angle) * xx + np.sin(angle) * yy)) > 0).astype(np.float64)
     img = (1 - t)[..., None] * c1 + t[..., None] * c2
     img *= (0.85 + 0.3 * noise)[..., None]  # some shading so flat colours still have texture
     return np.clip(img * 255.0, 0, 255).astype(np.uint8)
@@ -89,7 +89,9 @@ def procedural(kind: str, seed: int, size: int = TEXTURE_SIZE) -> np.ndarray:
 def _photo_base(name: str, size: int) -> np.ndarray:
     skimage_data = require("skimage.data", "fastobstacle.sim's photo textures", extra="sim")
     # Refuse rather than let scikit-image fetch a file that is not in its package.
-    if not (Path(skimage_data.__file__).parent / _PHOTO_FILES[name]).is_file():
+    # (A module without a __file__ cannot be checked, so it is refused too.)
+    package_file = skimage_data.__file__
+    if package_file is None or not (Path(package_file).parent / _PHOTO_FILES[name]).is_file():
         raise FileNotFoundError(f"scikit-image's sample image {_PHOTO_FILES[name]!r} is not installed with the package")
     img = np.asarray(getattr(skimage_data, name)())
     if img.ndim == 2:

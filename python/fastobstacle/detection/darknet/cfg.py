@@ -88,13 +88,14 @@ class _Options:
     """Typed access to one section's options, with errors naming the layer and the key."""
 
     def __init__(self, section: Section, where: str) -> None:
-        self._s, self._where, self._used = section, where, set()
+        self._s, self._where = section, where
+        self._used: set[str] = set()
 
     def _raw(self, key: str) -> str | None:
         self._used.add(key)
         return self._s.options.get(key)
 
-    def int(self, key: str, default: int | None = None) -> int:
+    def get_int(self, key: str, default: int | None = None) -> int:
         raw = self._raw(key)
         if raw is None:
             if default is None:
@@ -106,7 +107,7 @@ class _Options:
         except ValueError:
             raise InvalidInputError(f"cfg: {self._where}: option {key}={raw!r} is not an integer") from None
 
-    def float(self, key: str, default: float) -> float:
+    def get_float(self, key: str, default: float) -> float:
         raw = self._raw(key)
         if raw is None:
             return default
@@ -115,7 +116,7 @@ class _Options:
         except ValueError:
             raise InvalidInputError(f"cfg: {self._where}: option {key}={raw!r} is not a number") from None
 
-    def str(self, key: str, default: str) -> str:
+    def get_str(self, key: str, default: str) -> str:
         raw = self._raw(key)
         return default if raw is None else raw
 
@@ -207,7 +208,7 @@ def parse_network(cfg: StrPath | str, *, text: bool = False) -> Network:
     """
     sections = parse_cfg(cfg, text=text)
     net = _Options(sections[0], "[net]")
-    width, height, channels = net.int("width", 0), net.int("height", 0), net.int("channels", 0)
+    width, height, channels = net.get_int("width", 0), net.get_int("height", 0), net.get_int("channels", 0)
     for key, value in (("width", width), ("height", height), ("channels", channels)):
         if value < 1:
             raise InvalidInputError(f"cfg: [net] needs {key} ≥ 1, got {value}")
@@ -228,6 +229,7 @@ def parse_network(cfg: StrPath | str, *, text: bool = False) -> Network:
         opt = _Options(sec, where)
         prev = shapes[i - 1] if i else (channels, height, width)
         prev_in = i - 1
+        inputs: tuple[int, ...]  # the layers this one reads: one, or a route's or a shortcut's several
         if sec.type not in SUPPORTED_LAYERS:
             raise InvalidInputError(f"cfg: {where} is not supported; supported layers: "
                                     f"{', '.join(SUPPORTED_LAYERS)}")
@@ -236,15 +238,15 @@ def parse_network(cfg: StrPath | str, *, text: bool = False) -> Network:
                                     "detection head, not a feature map")
         c, h, w = prev
         if sec.type == "convolutional":
-            filters, size = opt.int("filters", 1), opt.int("size", 1)
-            stride = opt.int("stride", 1)
-            sx, sy = opt.int("stride_x", stride), opt.int("stride_y", stride)
+            filters, size = opt.get_int("filters", 1), opt.get_int("size", 1)
+            stride = opt.get_int("stride", 1)
+            sx, sy = opt.get_int("stride_x", stride), opt.get_int("stride_y", stride)
             # pad=1 means "same" padding of size/2 (Darknet ignores `padding` then); else `padding` pixels.
-            pad = size // 2 if opt.int("pad", 0) else opt.int("padding", 0)
-            groups = opt.int("groups", 1)
-            act = opt.str("activation", "logistic").lower()
-            bn = bool(opt.int("batch_normalize", 0))
-            if opt.int("dilation", 1) != 1 or opt.int("binary", 0) or opt.int("xnor", 0) or opt.int("deform", 0):
+            pad = size // 2 if opt.get_int("pad", 0) else opt.get_int("padding", 0)
+            groups = opt.get_int("groups", 1)
+            act = opt.get_str("activation", "logistic").lower()
+            bn = bool(opt.get_int("batch_normalize", 0))
+            if opt.get_int("dilation", 1) != 1 or opt.get_int("binary", 0) or opt.get_int("xnor", 0) or opt.get_int("deform", 0):
                 raise InvalidInputError(f"cfg: {where}: dilation, binary, xnor and deform convolutions are not supported")
             if act not in ACTIVATIONS:
                 raise InvalidInputError(f"cfg: {where}: activation {act!r} is not supported; "
@@ -259,13 +261,13 @@ def parse_network(cfg: StrPath | str, *, text: bool = False) -> Network:
                           batch_normalize=bn, in_channels=c)
             shape, inputs = (filters, oh, ow), (prev_in,)
         elif sec.type == "maxpool":
-            stride = opt.int("stride", 1)
-            size = opt.int("size", stride)  # Darknet's default size is the stride
-            sx, sy = opt.int("stride_x", stride), opt.int("stride_y", stride)
+            stride = opt.get_int("stride", 1)
+            size = opt.get_int("size", stride)  # Darknet's default size is the stride
+            sx, sy = opt.get_int("stride_x", stride), opt.get_int("stride_y", stride)
             # Darknet pads `padding` (default size - 1) in total: padding // 2 before, the rest after, with
             # padded cells ignored (they never win the max). Size 2, stride 1 thus pads one cell right/bottom.
-            padding = opt.int("padding", size - 1)
-            if opt.int("maxpool_depth", 0) or opt.int("antialiasing", 0):
+            padding = opt.get_int("padding", size - 1)
+            if opt.get_int("maxpool_depth", 0) or opt.get_int("antialiasing", 0):
                 raise InvalidInputError(f"cfg: {where}: maxpool_depth and antialiasing are not supported")
             if size < 1 or sx < 1 or sy < 1 or padding < 0:
                 raise InvalidInputError(f"cfg: {where}: size and stride must be ≥ 1 and padding ≥ 0")
@@ -278,7 +280,7 @@ def parse_network(cfg: StrPath | str, *, text: bool = False) -> Network:
             refs = opt.ints("layers")
             if not refs:
                 raise InvalidInputError(f"cfg: {where}: option 'layers' is empty")
-            groups, group_id = opt.int("groups", 1), opt.int("group_id", 0)
+            groups, group_id = opt.get_int("groups", 1), opt.get_int("group_id", 0)
             if groups < 1 or not 0 <= group_id < groups:
                 raise InvalidInputError(f"cfg: {where}: needs groups ≥ 1 and 0 ≤ group_id < groups, got "
                                         f"groups={groups}, group_id={group_id}")
@@ -296,10 +298,10 @@ def parse_network(cfg: StrPath | str, *, text: bool = False) -> Network:
             shape = (oc, *hw.pop())
         elif sec.type == "shortcut":
             refs = opt.ints("from")
-            act = opt.str("activation", "linear").lower()
+            act = opt.get_str("activation", "linear").lower()
             if len(refs) != 1:
                 raise InvalidInputError(f"cfg: {where}: only a shortcut from one layer is supported, got from={refs}")
-            if opt.str("weights_type", "none") != "none":
+            if opt.get_str("weights_type", "none") != "none":
                 raise InvalidInputError(f"cfg: {where}: weighted shortcuts (weights_type) are not supported")
             if act not in ACTIVATIONS:
                 raise InvalidInputError(f"cfg: {where}: activation {act!r} is not supported; "
@@ -312,19 +314,19 @@ def parse_network(cfg: StrPath | str, *, text: bool = False) -> Network:
             params = dict(activation=act)
             shape, inputs = prev, (prev_in, j)
         elif sec.type == "upsample":
-            stride = opt.int("stride", 2)
-            scale = opt.float("scale", 1.0)
+            stride = opt.get_int("stride", 2)
+            scale = opt.get_float("scale", 1.0)
             if stride < 1:
                 raise InvalidInputError(f"cfg: {where}: stride must be ≥ 1 (negative strides, Darknet's "
                                         f"downsampling, are not supported), got {stride}")
             params = dict(stride=stride, scale=scale)
             shape, inputs = (c, h * stride, w * stride), (prev_in,)
         else:  # yolo
-            classes, num = opt.int("classes", 20), opt.int("num", 1)
+            classes, num = opt.get_int("classes", 20), opt.get_int("num", 1)
             mask = opt.ints("mask", list(range(num)))
             anchors = opt.floats("anchors") if "anchors" in sec.options else [0.5] * (2 * num)
-            scale_xy = opt.float("scale_x_y", 1.0)
-            if opt.int("new_coords", 0):
+            scale_xy = opt.get_float("scale_x_y", 1.0)
+            if opt.get_int("new_coords", 0):
                 raise InvalidInputError(f"cfg: {where}: new_coords=1 (Scaled-YOLOv4 decoding) is not supported")
             if len(anchors) != 2 * num:
                 raise InvalidInputError(f"cfg: {where}: num={num} needs {2 * num} anchor values, got {len(anchors)}")
