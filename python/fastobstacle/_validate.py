@@ -13,6 +13,7 @@ from collections.abc import Iterable
 from typing import cast
 
 import numpy as np
+import numpy.typing as npt
 
 from fastobstacle._core import InvalidInputError
 
@@ -21,7 +22,7 @@ def _describe(dtypes: Iterable[np.dtype]) -> str:
     return ", ".join(str(np.dtype(d)) for d in dtypes)
 
 
-def as_2d(value: object, name: str, dtypes: tuple[type, ...], *, allow_empty: bool = False) -> np.ndarray:
+def as_2d(value: object, name: str, dtypes: tuple[npt.DTypeLike, ...], *, allow_empty: bool = False) -> np.ndarray:
     """Returns ``value`` as a native, C-contiguous 2-D array of one of ``dtypes``.
 
     Raises ``TypeError`` for anything that is not an array of an accepted dtype and

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Literal
 
 import numpy as np
@@ -10,7 +11,7 @@ from fastobstacle import _core
 from fastobstacle._validate import as_2d, as_number
 from fastobstacle._core import InvalidInputError
 
-_KERNELS_2D = {
+_KERNELS_2D: dict[np.dtype, Callable[[np.ndarray, np.ndarray, float, str], np.ndarray]] = {
     np.dtype(np.uint8): _core.inpaint_telea_u8,
     np.dtype(np.uint16): _core.inpaint_telea_u16,
     np.dtype(np.float32): _core.inpaint_telea_f32,

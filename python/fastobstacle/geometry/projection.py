@@ -156,6 +156,7 @@ def project_points_full(
     none) and the counts of points dropped and kept, as a :class:`Projection`. Same arguments, same depth
     (written into ``out`` when given)."""
     depth, index, stats = _project(points, T_cam_from_points, camera, rounding, min_depth, out, True)
+    assert index is not None  # the core returns the index whenever it is asked for one (with_index=True)
     return Projection(depth=depth, index=index, **stats)
 
 

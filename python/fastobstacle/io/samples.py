@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 import numpy as np
+from fastobstacle._core import InvalidInputError
 from fastobstacle.geometry.camera import TELLO_HFOV_DEG
 from fastobstacle.io.depth_files import load_sequence
 
@@ -135,12 +136,24 @@ def save_flight(path: str | Path, frames: list[np.ndarray], fps: float, obstacle
              obstacle_ahead=np.asarray(obstacle_ahead, bool), description=np.str_(description))
 
 
-def load_flight(path: str | Path) -> Flight:
+def _decode_rgb(data: np.ndarray, offsets: np.ndarray, path: str | Path) -> list[np.ndarray]:
+    """The images encoded back to back in ``data`` (image ``i`` is ``data[offsets[i]:offsets[i + 1]]``),
+    decoded to RGB arrays."""
     import cv2
 
+    frames: list[np.ndarray] = []
+    for i in range(len(offsets) - 1):
+        img = cv2.imdecode(data[offsets[i]:offsets[i + 1]], cv2.IMREAD_COLOR)
+        if img is None:
+            raise InvalidInputError(f"{path}: frame {i} is not a decodable image")
+        frames.append(img[..., ::-1].copy())
+    return frames
+
+
+def load_flight(path: str | Path) -> Flight:
     with np.load(path, allow_pickle=False) as z:
         data, off = z["jpeg"], z["offsets"]
-        frames = [cv2.imdecode(data[off[i]:off[i + 1]], cv2.IMREAD_COLOR)[..., ::-1].copy() for i in range(len(off) - 1)]
+        frames = _decode_rgb(data, off, path)
         return Flight(frames=frames, fps=float(z["fps"]), obstacle_ahead=z["obstacle_ahead"].copy(), description=str(z["description"]))
 
 
@@ -172,8 +185,6 @@ class DroneFrames:
 
 def load_drone_frames(path: str | Path | None = None) -> DroneFrames:
     """The shipped drone frames (``path=None``) or a file written by :func:`make_drone_frames`."""
-    import cv2
-
     if path is None:
         with resources.as_file(resources.files("fastobstacle") / "data" / DRONES_FILE) as p:
             return load_drone_frames(p)
@@ -184,7 +195,7 @@ def load_drone_frames(path: str | Path | None = None) -> DroneFrames:
         cam = z["camera"]
         return DroneFrames(
             names=[str(v) for v in z["names"]],
-            rgb=[cv2.imdecode(data[off[i]:off[i + 1]], cv2.IMREAD_COLOR)[..., ::-1].copy() for i in range(n)],
+            rgb=_decode_rgb(data, off, path),
             points=[points[poff[i]:poff[i + 1]].copy() for i in range(n)],
             boxes=[boxes[boff[i]:boff[i + 1]].copy() for i in range(n)],
             distance=z["distance"].copy(), camera=(float(cam[0]), float(cam[1]), float(cam[2]), float(cam[3]),

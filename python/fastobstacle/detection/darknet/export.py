@@ -135,6 +135,9 @@ def build_onnx(network: Network, weights: DarknetWeights, *, fuse_bn: bool = Tru
                          kernel_shape=[p["size"]] * 2, strides=list(p["stride"]), pads=[p["pad"]] * 4,
                          group=p["groups"])
                 if p["batch_normalize"]:
+                    if w.scales is None or w.rolling_mean is None or w.rolling_variance is None:
+                        raise InvalidInputError(f"weights: layer {lay.index} [convolutional] is batch-normalised "
+                                                "but its weights have no scales, rolling mean and variance")
                     # ONNX divides by sqrt(var' + eps); var' = (sqrt(var) + eps)² − eps makes that Darknet's
                     # sqrt(var) + eps exactly.
                     v = (np.sqrt(w.rolling_variance.astype(np.float64)) + DARKNET_BN_EPS) ** 2 - DARKNET_BN_EPS

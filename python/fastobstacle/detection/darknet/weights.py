@@ -113,6 +113,9 @@ def fuse_batchnorm(w: ConvWeights) -> tuple[np.ndarray, np.ndarray]:
     float32: ``scale · (conv(x) − mean) / (sqrt(var) + 1e-6) + bias``, Darknet's formula."""
     if w.scales is None:
         return w.weights.astype(np.float32), w.biases.astype(np.float32)
+    if w.rolling_mean is None or w.rolling_variance is None:
+        raise InvalidInputError("ConvWeights: batch norm scales without rolling_mean and rolling_variance; "
+                                "a batch-normalised layer needs all three")
     factor = w.scales.astype(np.float64) / (np.sqrt(w.rolling_variance.astype(np.float64)) + DARKNET_BN_EPS)
     kernel = w.weights.astype(np.float64) * factor[:, None, None, None]
     bias = w.biases.astype(np.float64) - w.rolling_mean.astype(np.float64) * factor

@@ -23,6 +23,7 @@ import math
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import SupportsInt, cast
 
 import numpy as np
 
@@ -120,7 +121,9 @@ class AirSimLidar:
     def from_response(cls, data: object, *, data_frame: str = "VehicleInertialFrame") -> AirSimLidar:
         """From an ``airsim.LidarData`` or a dict with its fields (``point_cloud``, ``pose``, ``time_stamp``)."""
         ts = _field(data, "time_stamp") if (isinstance(data, Mapping) and "time_stamp" in data) or hasattr(data, "time_stamp") else 0
-        return cls(lidar_points(_field(data, "point_cloud")), Pose.from_airsim(_field(data, "pose")), int(ts), data_frame)
+        # lidar_points (np.asarray to float64) and int() refuse what is not a list of numbers or an integer.
+        points = lidar_points(cast("Sequence[float] | np.ndarray", _field(data, "point_cloud")))
+        return cls(points, Pose.from_airsim(_field(data, "pose")), int(cast("SupportsInt | str", ts)), data_frame)
 
     def T_world_from_points(self) -> np.ndarray:
         return self.pose.matrix() if self.data_frame == "SensorLocalFrame" else np.eye(4)
