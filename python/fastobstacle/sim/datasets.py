@@ -120,6 +120,7 @@ def write_depth_set(out: str | Path, *, splits: dict[str, int] | None = None, se
                         pitch = float(view_rng.uniform(-0.25, 0.25))
                         world.set_ego(pos, yaw=yaw, pitch=pitch)
                         frame = world.render()
+                        assert frame.depth is not None  # render() draws depth unless told not to
                         name = f"{i:06d}"
                         _write_rgb(d / "rgb" / f"{name}.png", frame.rgb)
                         _write_u16(d / "depth" / f"{name}.png", depth_to_png(frame.depth))
@@ -192,6 +193,7 @@ def write_approach_set(out: str | Path, *, count: int = 64, seed: int = 0, camer
                     world.set_time(t)
                     world.set_ego(pos, yaw=yaw, pitch=float(rng.uniform(-0.1, 0.1)))
                     frame = world.render()
+                    assert frame.depth is not None  # render() draws depth unless told not to
                     if not np.isfinite(frame.depth).any() or float(np.nanmin(frame.depth)) < min_clearance:
                         continue  # inside or against a moving obstacle
                     name = f"{i:06d}"

@@ -11,8 +11,9 @@ Frames: world z up, the room's interior spans x ∈ [0, length], y ∈ [−width
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import asdict, dataclass, field, replace
-from typing import Literal
+from typing import Any, Literal, cast
 
 import numpy as np
 
@@ -34,7 +35,7 @@ Vec3 = tuple[float, float, float]
 
 def _vec(value: object, name: str, n: int = 3) -> tuple[float, ...]:
     try:
-        out = tuple(float(v) for v in value)  # type: ignore[union-attr]
+        out = tuple(float(v) for v in cast("Iterable[Any]", value))  # float() and iter() check: except below
     except (TypeError, ValueError):
         raise TypeError(f"{name}: expected {n} numbers, got {value!r}") from None
     if len(out) != n or not all(math.isfinite(v) for v in out):

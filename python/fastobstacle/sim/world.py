@@ -180,15 +180,14 @@ class World:
         self.geom_records: list[GeomRecord | None] = [None] * m.ngeom
         for r in records:
             self.geom_records[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, r.name)] = r
-        for gid, r in enumerate(self.geom_records):
-            if r is not None and r.category == "window":
+        for gid, rec in enumerate(self.geom_records):
+            if rec is not None and rec.category == "window":
                 m.geom_group[gid] = GLASS_GROUP
-        self.obstacle_geoms: dict[str, np.ndarray] = {}
-        for gid, r in enumerate(self.geom_records):
-            if r is not None:
-                self.obstacle_geoms.setdefault(r.obstacle, [])
-                self.obstacle_geoms[r.obstacle].append(gid)  # type: ignore[union-attr]
-        self.obstacle_geoms = {k: np.asarray(v, np.int32) for k, v in self.obstacle_geoms.items()}
+        geoms: dict[str, list[int]] = {}
+        for gid, rec in enumerate(self.geom_records):
+            if rec is not None:
+                geoms.setdefault(rec.obstacle, []).append(gid)
+        self.obstacle_geoms: dict[str, np.ndarray] = {k: np.asarray(v, np.int32) for k, v in geoms.items()}
         self._mocap: dict[str, tuple[int, object]] = {}
         for ob in scene.obstacles:
             if ob.mocap:
