@@ -167,9 +167,10 @@ class DepthModel:
         if input_size is None and c.input_size is not None:
             input_size = c.input_size
         if input_size is None:
-            if None in fixed:
+            fixed_h, fixed_w = fixed
+            if fixed_h is None or fixed_w is None:
                 raise InvalidInputError(f"input_size: the model's input {shape} has free spatial dimensions; give input_size=(height, width)")
-            input_size = fixed  # type: ignore[assignment]
+            input_size = (fixed_h, fixed_w)
         input_size = (int(input_size[0]), int(input_size[1]))
         for want, got in zip(fixed, input_size):
             if want is not None and want != got:

@@ -8,7 +8,7 @@ from fastobstacle._onnx import ModelContract
 
 def depth_contract(*, input_size: tuple[int, int], train: dict | None = None) -> ModelContract:
     """The depth network's contract (``fastobstacle.train.depth``): RGB / 255, no mean/std, DenseDepth output."""
-    return ModelContract(task="depth", input_size=tuple(input_size), input_channels=("r", "g", "b"),
+    return ModelContract(task="depth", input_size=input_size, input_channels=("r", "g", "b"),
                          input_color="rgb", input_scale=1 / 255, mean=(0.0, 0.0, 0.0), std=(1.0, 1.0, 1.0),
                          output="densedepth", train=train)
 

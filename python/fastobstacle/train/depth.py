@@ -46,7 +46,7 @@ def build_model(width: int = 16):
     """The network: encoder at 1/2 … 1/32 with depthwise-separable stages, decoder with bilinear ×2
     upsampling and skip connections, LeakyReLU(0.2) as in the reference's decoder, output at 1/2."""
     torch = _torch()
-    nn = torch.nn
+    from torch import nn  # a module, so that mypy takes nn.Module as a type (torch is loaded: _torch())
 
     def sep(cin, cout, stride=1):
         return nn.Sequential(
@@ -149,10 +149,9 @@ def train(data: Path | list[Path], out: Path, *, epochs: int = 20, batch: int = 
     if threads:
         torch.set_num_threads(threads)
     folders = [Path(data)] if isinstance(data, (str, Path)) else [Path(d) for d in data]
-    data = ", ".join(str(d) for d in folders)
     pairs = [p for d in folders for p in find_rgbd_pairs(d)]
     if not pairs:
-        raise SystemExit(f"no rgb/depth PNG pairs under {data}")
+        raise SystemExit(f"no rgb/depth PNG pairs under {', '.join(str(d) for d in folders)}")
     t_start = time.time()
     input_size = (int(input_size[0]), int(input_size[1]))
     if min(input_size) < 32:
@@ -163,7 +162,7 @@ def train(data: Path | list[Path], out: Path, *, epochs: int = 20, batch: int = 
             "--l1-weight", str(l1_weight)]
     argv += (["--threads", str(threads)] if threads else []) + (["--checkpoint"] if checkpoint else [])
     argv += ["--init", Path(init).name] if init is not None else []
-    data = provenance("fastobstacle.train.depth", argv, data=folders, out=out)
+    record = provenance("fastobstacle.train.depth", argv, data=folders, out=out)
     rgb, depth = load_pairs(pairs, input_size)
     order = rng.permutation(len(rgb))
     n_val = max(1, int(len(rgb) * val_fraction))
@@ -206,10 +205,10 @@ def train(data: Path | list[Path], out: Path, *, epochs: int = 20, batch: int = 
         print(f"epoch {epoch + 1}/{epochs}: train loss {history[-1]:.4f}")
         if checkpoint:
             # A usable model after every epoch: long CPU runs can be stopped and still leave one.
-            _save(model, out, data, pairs, train_idx, n_val, epoch + 1, batch, lr, seed, width, time.time() - t_start,
+            _save(model, out, record, pairs, train_idx, n_val, epoch + 1, batch, lr, seed, width, time.time() - t_start,
                   history, init, input_size, l1_weight)
             model.train()
-    return _save(model, out, data, pairs, train_idx, n_val, epochs, batch, lr, seed, width, time.time() - t_start,
+    return _save(model, out, record, pairs, train_idx, n_val, epochs, batch, lr, seed, width, time.time() - t_start,
                  history, init, input_size, l1_weight)
 
 

@@ -31,6 +31,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from fastobstacle._core import InvalidInputError
 from fastobstacle._extras import require
 from fastobstacle._onnx import write_contract
 from fastobstacle.detection import darknet
@@ -57,7 +58,7 @@ def build_model(network: darknet.Network):
     head maps ``[B, A·(5 + nc), H, W]`` in cfg order. (PyTorch's batch norm puts ε inside the square root,
     Darknet outside; :func:`darknet_params` converts the variance so the exported model computes the same.)"""
     torch = _torch()
-    nn = torch.nn
+    from torch import nn  # a module, so that mypy takes nn.Module as a type (torch is loaded: _torch())
     F = nn.functional
 
     class Net(nn.Module):
@@ -157,7 +158,7 @@ def build_targets(labels: list[np.ndarray], network: darknet.Network) -> list[di
     all_anchors = np.array([a for h in heads for a in h.params["anchors"]], np.float64)
     owner = np.concatenate([[k] * len(h.params["anchors"]) for k, h in enumerate(heads)])
     within = np.concatenate([np.arange(len(h.params["anchors"])) for h in heads])
-    per = [dict(b=[], a=[], r=[], c=[], t=[], w=[], cls=[]) for _ in heads]
+    per: list[dict[str, list]] = [dict(b=[], a=[], r=[], c=[], t=[], w=[], cls=[]) for _ in heads]
     for b, lab in enumerate(labels):
         if not len(lab):
             continue
@@ -248,6 +249,14 @@ def read_labels(path: Path) -> np.ndarray:
     return np.loadtxt(path, ndmin=2, dtype=np.float32)
 
 
+def _imread(path: Path, flags: int = cv2.IMREAD_COLOR) -> np.ndarray:
+    """``cv2.imread``, with an error instead of ``None`` for a missing or undecodable file."""
+    img = cv2.imread(str(path), flags)
+    if img is None:
+        raise InvalidInputError(f"path: cannot read {path} as an image")
+    return img
+
+
 def load_set(data: Path, kind: str, size: tuple[int, int]) -> tuple[np.ndarray, list]:
     """Network inputs at the cfg's ``size = (width, height)`` as uint8 (N, C, H, W) and the labels.
 
@@ -268,10 +277,10 @@ def load_set(data: Path, kind: str, size: tuple[int, int]) -> tuple[np.ndarray, 
     x = np.empty((len(names), chans, h, w), np.uint8)
     labels = []
     for i, n in enumerate(tqdm(names, desc=f"loading {kind}", unit="image")):
-        rgb = cv2.cvtColor(cv2.imread(str(data / "images" / f"{n}.png")), cv2.COLOR_BGR2RGB)
+        rgb = cv2.cvtColor(_imread(data / "images" / f"{n}.png"), cv2.COLOR_BGR2RGB)
         x[i, :3] = cv2.resize(rgb, (w, h), interpolation=cv2.INTER_LINEAR).transpose(2, 0, 1)
         if kind == "rgbd":
-            sparse = cv2.imread(str(data / "sparse" / f"{n}.png"), cv2.IMREAD_UNCHANGED).astype(np.float32) / 1000
+            sparse = _imread(data / "sparse" / f"{n}.png", cv2.IMREAD_UNCHANGED).astype(np.float32) / 1000
             for k, method in enumerate(DEPTH_INPUTS):
                 ch = make_input(method, rgb, sparse)[..., 3]
                 x[i, 3 + k] = cv2.resize(ch, (w, h), interpolation=cv2.INTER_LINEAR)

@@ -27,6 +27,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from fastobstacle._core import InvalidInputError
 from fastobstacle._extras import require
 from fastobstacle._onnx import write_contract
 from fastobstacle.train.contracts import s2d_contract
@@ -48,7 +49,7 @@ def build_model():
     """The network: input [B, 5, H, W] = RGB / 255, sparse depth / DEPTH_SCALE (0 = none), sample mask;
     output [B, 1, H, W] depth / DEPTH_SCALE (≥ 0). H and W must be multiples of 8."""
     torch = _torch()
-    nn = torch.nn
+    from torch import nn  # a module, so that mypy takes nn.Module as a type (torch is loaded: _torch())
 
     def block(cin: int, cout: int, stride: int = 1) -> nn.Module:
         return nn.Sequential(nn.Conv2d(cin, cout, 3, stride, 1, bias=False), nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
@@ -78,13 +79,21 @@ def build_model():
     return S2D()
 
 
+def _imread(path: Path, flags: int = cv2.IMREAD_COLOR) -> np.ndarray:
+    """``cv2.imread``, with an error instead of ``None`` for a missing or undecodable file."""
+    img = cv2.imread(str(path), flags)
+    if img is None:
+        raise InvalidInputError(f"path: cannot read {path} as an image")
+    return img
+
+
 def load_set(data: Path) -> tuple[np.ndarray, np.ndarray]:
     """(N, H, W, 3) uint8 RGB and (N, H, W) float32 sparse depth in metres."""
     names = sorted(p.stem for p in (data / "images").glob("*.png"))
     if not names:
         raise SystemExit(f"no images in {data / 'images'}")
-    rgb = np.stack([cv2.cvtColor(cv2.imread(str(data / "images" / f"{n}.png")), cv2.COLOR_BGR2RGB) for n in names])
-    sparse = np.stack([cv2.imread(str(data / "sparse" / f"{n}.png"), cv2.IMREAD_UNCHANGED).astype(np.float32) / 1000
+    rgb = np.stack([cv2.cvtColor(_imread(data / "images" / f"{n}.png"), cv2.COLOR_BGR2RGB) for n in names])
+    sparse = np.stack([_imread(data / "sparse" / f"{n}.png", cv2.IMREAD_UNCHANGED).astype(np.float32) / 1000
                        for n in names])
     return rgb, sparse
 
@@ -179,10 +188,10 @@ def main(argv: list[str] | None = None) -> int:
     export(model, args.out)
     wall = time.perf_counter() - t_start
     argv = list(sys.argv[1:] if argv is None else argv)
-    train = {**provenance("fastobstacle.train.s2d", argv, data=[args.data], out=args.out), "seed": args.seed,
+    record = {**provenance("fastobstacle.train.s2d", argv, data=[args.data], out=args.out), "seed": args.seed,
              "frames": int(n), "epochs_run": epoch + 1, "wall_s": round(wall, 1), "val_mae_heldout_m": round(mae, 4)}
     # input, output and depth scale travel in the model (fastobstacle._onnx), with the provenance
-    write_contract(args.out, s2d_contract(depth_scale=DEPTH_SCALE, train=train))
+    write_contract(args.out, s2d_contract(depth_scale=DEPTH_SCALE, train=record))
     print(f"wrote {args.out} ({args.out.stat().st_size / 1e3:.0f} kB) in {wall:.0f} s")
     return 0
 
