@@ -12,13 +12,16 @@ The thesis fed YOLOv3 four kinds of 4th channel; each is one call here::
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
 from fastobstacle import _core
 from fastobstacle._validate import as_2d, as_int, as_number
 from fastobstacle._core import InvalidInputError
+
+if TYPE_CHECKING:
+    from fastobstacle.depth.inpaint import TeleaMode
 
 Shape = Literal["square", "disc"]
 METHODS: tuple[str, ...] = ("none", "nearest", "nearest_filtered", "telea", "telea_filtered", "s2d", "s2d_filtered")
@@ -114,7 +117,7 @@ def nearest_fill(sparse: np.ndarray, sample_mask: np.ndarray | None = None) -> n
     return _core.nearest_fill(d, m, 0.0)
 
 
-def _telea(sparse32: np.ndarray, holes: np.ndarray, radius: int, mode: str) -> np.ndarray:
+def _telea(sparse32: np.ndarray, holes: np.ndarray, radius: int, mode: TeleaMode) -> np.ndarray:
     from fastobstacle.depth.inpaint import inpaint_telea
 
     return inpaint_telea(sparse32, holes, radius, mode=mode)
@@ -126,7 +129,7 @@ def densify(
     radius: int = 1,
     *,
     sample_mask: np.ndarray | None = None,
-    mode: str = "opencv",
+    mode: TeleaMode = "opencv",
     filter_radius: int = 3,
     filter_shape: Shape = "square",
     fill: float = -1.0,
@@ -177,6 +180,7 @@ def densify(
         net = s2d.default_model() if model is None else model
         if not isinstance(net, s2d.SparseToDense):
             raise TypeError(f"model: expected a fastobstacle.s2d.SparseToDense, got {type(net).__name__}")
+        assert rgb is not None  # refused above for the s2d methods
         dense = net.predict(rgb, d32, m.view(np.bool_))
     else:
         dense = _telea(d32, np.ascontiguousarray(1 - m), r, mode)

@@ -18,6 +18,7 @@ _KERNELS_2D: dict[np.dtype, Callable[[np.ndarray, np.ndarray, float, str], np.nd
 }
 
 _MODES = ("opencv", "fast")
+TeleaMode = Literal["opencv", "fast"]
 
 
 def _as_image(image: object) -> np.ndarray:
@@ -42,7 +43,7 @@ def inpaint_telea(
     mask: np.ndarray,
     radius: float = 1,
     *,
-    mode: Literal["opencv", "fast"] = "opencv",
+    mode: TeleaMode = "opencv",
 ) -> np.ndarray:
     """Fills the pixels of ``image`` where ``mask`` is non-zero by Telea's fast-marching method.
 

@@ -36,7 +36,7 @@ from fastobstacle._core import InvalidInputError
 from fastobstacle.images import as_rgb_u8
 from fastobstacle.depth.densify import densify, rgbd
 from fastobstacle.detection.detector import Detections, Detector
-from fastobstacle.geometry.projection import ROUNDINGS
+from fastobstacle.geometry.projection import ROUNDINGS, Rounding
 
 log = logging.getLogger(__name__)
 
@@ -120,7 +120,7 @@ class DroneConfig:
     #: How LiDAR points given as ``points=`` become pixels (:func:`fastobstacle.project_points`):
     #: ``"floor"`` is the simulator's convention (its sample sets and the shipped detectors' training),
     #: ``"nearest"`` the usual one for KITTI-style or real LiDAR.
-    rounding: str = "floor"
+    rounding: Rounding = "floor"
 
     def __post_init__(self) -> None:
         _kind(self.input)

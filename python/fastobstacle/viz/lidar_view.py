@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from fastobstacle._drawing import WHITE, caption, depth_to_jet
-from fastobstacle.depth.densify import densify, keep_near_samples, nearest_fill, sample_mask_of
+from fastobstacle.depth.densify import Shape, densify, keep_near_samples, nearest_fill, sample_mask_of
 
 __all__ = ["WHITE", "lidar_view", "overlay_samples"]
 
@@ -36,7 +36,7 @@ def overlay_samples(image: np.ndarray, sparse: np.ndarray, max_depth: float, *, 
 
 
 def lidar_view(image: np.ndarray, sparse: np.ndarray, *, max_depth: float = 80.0, telea_radius: int = 1,
-               filter_radius: int = 3, filter_shape: str = "square", layout: str = "grid", dot: int = 1) -> np.ndarray:
+               filter_radius: int = 3, filter_shape: Shape = "square", layout: str = "grid", dot: int = 1) -> np.ndarray:
     """The four-panel picture (see the module doc) of a BGR ``image`` and its sparse depth."""
     if image.shape[:2] != sparse.shape:
         raise ValueError(f"image {image.shape[:2]} and sparse depth {sparse.shape} differ in size")
