@@ -27,7 +27,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from os import PathLike
-from typing import Any, Literal
+from typing import Any, Literal, cast
 
 import cv2
 import numpy as np
@@ -261,13 +261,15 @@ class Detector:
                 raise InvalidInputError(f"input_size: the model's input size is not fixed ({shape}); pass "
                                         "input_size=(height, width)")
         else:
-            want = DetectorConfig(channels=3, input_size=input_size, output="darknet").input_size
+            # DetectorConfig checks input_size and makes an int a square: the cast is what it returns.
+            want = DetectorConfig(channels=3, input_size=cast("tuple[int, int]", input_size), output="darknet").input_size
             for axis, have, exp in (("height", fixed[2], want[0]), ("width", fixed[3], want[1])):
                 if have is not None and have != exp:
                     raise InvalidInputError(f"input_size: the model's input {axis} is {have}, got {exp} "
                                             f"(input_size is (height, width))")
             if c.input_size is not None:
                 _onnx.resolve("input_size", want, c.input_size, None, source=source)
+            input_size = want
         output = _onnx.resolve("output", output, c.output, None, source=source)
         if output is None:
             raise InvalidInputError(f"output: the model does not record its output layout; pass one of "
@@ -279,7 +281,9 @@ class Detector:
         if class_names is None and _onnx.NAMES_KEY in meta:
             class_names = _parse_names(meta[_onnx.NAMES_KEY])
         config = DetectorConfig(channels=channels, input_size=input_size, output=output, conf=conf, iou=iou,
-                                letterbox=letterbox, pad_value=pad_value, class_names=class_names,
+                                letterbox=letterbox, pad_value=pad_value,
+                                # checked (strings, not one string) and made a tuple by DetectorConfig
+                                class_names=cast("tuple[str, ...] | None", class_names),
                                 multi_label=multi_label, max_det=max_det, clip=clip, input_color=input_color)
         return cls(session, config, contract=c)
 

@@ -12,9 +12,9 @@ it — is kept beside it as ``ap_at_conf``.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 import numpy as np
 from fastobstacle._core import InvalidInputError
 from fastobstacle._report import format_table as _format_table, write_json
@@ -38,8 +38,14 @@ DISTANCE_BINS = (1.5, 3.0, 4.5, 6.0, 7.5, 9.0, 10.5, 12.0)
 AP_CONF = 0.001
 
 
+class Progress(Protocol):
+    """What :func:`evaluate_inputs` wraps each input's frames in (e.g. ``tqdm``): it passes a label as ``desc``."""
+
+    def __call__(self, frames: Iterable[Frame], /, *, desc: str) -> Iterable[Frame]: ...
+
+
 def evaluate_inputs(dataset: DroneSet, finders: dict[str, Any], *, conf: float = 0.2, iou_threshold: float = 0.5,
-                    ap_conf: float = AP_CONF, progress: Callable[[Iterable], Iterable] | None = None,
+                    ap_conf: float = AP_CONF, progress: Progress | None = None,
                     bins: Sequence[float] = DISTANCE_BINS) -> dict[str, dict[str, Any]]:
     """Runs each :class:`~fastobstacle.DroneFinder` (by input name) over the set; returns per input the
     metrics (``to_dict`` of :func:`fastobstacle.detection.metrics.evaluate` at ``conf``, except ``ap``: over
