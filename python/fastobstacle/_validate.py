@@ -10,8 +10,10 @@ from __future__ import annotations
 import ipaddress
 import math
 from collections.abc import Iterable
+from typing import cast
 
 import numpy as np
+import numpy.typing as npt
 
 from fastobstacle._core import InvalidInputError
 
@@ -20,7 +22,7 @@ def _describe(dtypes: Iterable[np.dtype]) -> str:
     return ", ".join(str(np.dtype(d)) for d in dtypes)
 
 
-def as_2d(value: object, name: str, dtypes: tuple[type, ...], *, allow_empty: bool = False) -> np.ndarray:
+def as_2d(value: object, name: str, dtypes: tuple[npt.DTypeLike, ...], *, allow_empty: bool = False) -> np.ndarray:
     """Returns ``value`` as a native, C-contiguous 2-D array of one of ``dtypes``.
 
     Raises ``TypeError`` for anything that is not an array of an accepted dtype and
@@ -50,7 +52,7 @@ def as_2d(value: object, name: str, dtypes: tuple[type, ...], *, allow_empty: bo
 def as_pair(value: object, name: str, *, kind: type = float) -> tuple:
     """A 2-tuple of numbers, or a clear error."""
     try:
-        a, b = value  # type: ignore[misc]
+        a, b = cast("Iterable[object]", value)  # not iterable or not 2 long: the except below
     except (TypeError, ValueError):
         raise TypeError(f"{name}: expected a pair of numbers, got {value!r}") from None
     for x in (a, b):
