@@ -147,7 +147,7 @@ def test_stop_releases_the_port_and_the_threads():
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", port))                      # would raise EADDRINUSE if still held
     with pytest.raises(RuntimeError, match="command_port"):
-        fake.command_port
+        _ = fake.command_port
 
 
 # ------------------------------------------------------------------ kinematics, in lock-step

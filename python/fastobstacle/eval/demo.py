@@ -37,7 +37,7 @@ def monocular_demo(out: str | Path, *, preset: str = "reference", stop_distance:
                 r = det.detect(frame, color="rgb")
                 pic = r.plot(frame)
                 if writer is None:
-                    fourcc = cv2.VideoWriter_fourcc(*"mp4v")  # type: ignore[attr-defined]  # in cv2, not in its stubs
+                    fourcc = cv2.VideoWriter.fourcc(*"mp4v")  # in cv2, not in its stubs
                     writer = cv2.VideoWriter(str(video), fourcc, flight.fps,
                                              (pic.shape[1], pic.shape[0]))
                     if not writer.isOpened():

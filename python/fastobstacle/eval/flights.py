@@ -160,7 +160,11 @@ def evaluate_flights(plan: list[tuple[str, int, int]], *, modes: tuple[str, ...]
             depth_true = np.where(np.isfinite(frame.depth), frame.depth, 60.0).astype(np.float32)
             if depth_true.shape != (240, 320):
                 depth_true = _resize(depth_true)
-            hits = {key: det.detect(depth_true if key[0] == "oracle" else depth_model).obstacle for key, det in dets.items()}
+            hits = {}
+            for key, det in dets.items():
+                depth = depth_true if key[0] == "oracle" else depth_model
+                assert depth is not None, key   # model modes are only planned when a model is loaded
+                hits[key] = det.detect(depth).obstacle
             for m in modes:
                 raw[m].append(hits[source_of(m)] or (moving and m.startswith("model+motion-")))
             a = time.perf_counter()
@@ -178,7 +182,8 @@ def evaluate_flights(plan: list[tuple[str, int, int]], *, modes: tuple[str, ...]
             "tables": {m: confusion([v for v in verdicts if v.mode == m]) for m in modes},
             "paper": PAPER,
             "timing_s": {"wall": round(wall, 1), "render_and_labels": round(t_render, 1), "depth_model": round(t_model, 1),
-                         "algorithm1_all_modes": round(t_alg, 1), "motion_cue": round(t_motion, 1), "per_frame_ms": round(1e3 * wall / max(n_frames, 1), 2)},
+                         "algorithm1_all_modes": round(t_alg, 1), "motion_cue": round(t_motion, 1),
+                         "per_frame_ms": round(1e3 * wall / max(n_frames, 1), 2)},
             "verdicts": [v.__dict__ for v in verdicts]}
 
 

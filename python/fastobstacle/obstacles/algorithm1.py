@@ -100,14 +100,14 @@ class ObstacleDetector:
             grid_shape=c.grid_shape,
             eps=float(c.eps),
             min_samples=int(c.min_samples),
-            coord_scale=tuple(float(x) for x in c.coord_scale),
+            coord_scale=(float(c.coord_scale[0]), float(c.coord_scale[1])),
             cluster_fraction=float(c.cluster_fraction),
             max_mean_depth=float(c.max_mean_depth),
             pixel_max_depth=float(c.pixel_max_depth),
             roi=self._roi,
             roi_threshold=float(c.roi_threshold),
             normalization=c.normalization,
-            depth_range=None if c.depth_range is None else tuple(float(x) for x in c.depth_range),
+            depth_range=None if c.depth_range is None else (float(c.depth_range[0]), float(c.depth_range[1])),
         )
 
     def __repr__(self) -> str:

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from fastobstacle import _core
 from fastobstacle._validate import as_2d, as_int, as_number, as_pair
 
-_KERNELS = {
+_KERNELS: dict[np.dtype, Callable[..., np.ndarray]] = {
     np.dtype(np.uint8): _core.dbscan_grid_u8,
     np.dtype(np.uint16): _core.dbscan_grid_u16,
     np.dtype(np.float32): _core.dbscan_grid_f32,

@@ -242,9 +242,9 @@ def parallax_points(previous: np.ndarray, current: np.ndarray, baseline_m: float
     p0 = cv2.goodFeaturesToTrack(g0, config.max_corners, config.corner_quality, config.corner_spacing_px)
     if p0 is None:   # no texture: measured, and nothing is there to see
         return replace(ParallaxResult.unmeasured(False, d, timings_ms={"total": (time.perf_counter() - t0) * 1e3}), held=False)
-    lk = dict(winSize=(config.window_px, config.window_px), maxLevel=config.pyramid_levels)
-    p1, st, _ = cv2.calcOpticalFlowPyrLK(g0, g1, p0, None, **lk)
-    pb, stb, _ = cv2.calcOpticalFlowPyrLK(g1, g0, p1, None, **lk)
+    win, levels = (config.window_px, config.window_px), config.pyramid_levels
+    p1, st, _ = cv2.calcOpticalFlowPyrLK(g0, g1, p0, None, winSize=win, maxLevel=levels)
+    pb, stb, _ = cv2.calcOpticalFlowPyrLK(g1, g0, p1, None, winSize=win, maxLevel=levels)
     t1 = time.perf_counter()
     ok = (st[:, 0] == 1) & (stb[:, 0] == 1) & (np.linalg.norm((pb - p0)[:, 0], axis=1) < config.max_fb_error_px)
     centre = np.array([camera.cx, camera.cy])

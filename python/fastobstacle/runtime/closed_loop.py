@@ -97,9 +97,13 @@ class SimHooks:
 
         world = sim.World(scene, self.camera)
         m, d = world.model, world.data
-        geoms = [(int(m.geom_type[g]), d.geom_xpos[g].copy(), d.geom_xmat[g].reshape(3, 3).copy(), m.geom_size[g].copy(),
-                  float(m.geom_rbound[g]), world.geom_records[g].category)
-                 for g in range(m.ngeom) if world.is_obstacle_geom(g)]
+        geoms = []
+        for g in range(m.ngeom):
+            record = world.geom_records[g]
+            if record is None or not world.is_obstacle_geom(g):
+                continue
+            geoms.append((int(m.geom_type[g]), d.geom_xpos[g].copy(), d.geom_xmat[g].reshape(3, 3).copy(),
+                          m.geom_size[g].copy(), float(m.geom_rbound[g]), record.category))
         with self._lock:
             if self._world is not None:
                 self._retired.append(self._world)

@@ -85,7 +85,7 @@ class FlightRecorder:
         caption(bgr, text, (6, 18))
         with self._lock:
             if self._writer is None:
-                self._writer = cv2.VideoWriter(str(self.video_path), cv2.VideoWriter_fourcc(*"mp4v"), self.fps, (w, h))
+                self._writer = cv2.VideoWriter(str(self.video_path), cv2.VideoWriter.fourcc(*"mp4v"), self.fps, (w, h))
                 if not self._writer.isOpened():
                     log.warning("cannot write %s; the flight is recorded without video", self.video_path)
                     self._video_enabled = False

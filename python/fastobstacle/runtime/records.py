@@ -9,7 +9,7 @@ flight (the pipeline) started.
 
 from __future__ import annotations
 
-from typing import Literal, TypedDict, Union
+from typing import Literal, TypedDict
 
 
 class FrameLine(TypedDict):
@@ -85,6 +85,6 @@ class SummaryLine(TypedDict, total=False):
 
 
 #: Any line of the flight record.
-Record = Union[FrameLine, StateLine, ErrorLine, CommandLine, PoseLine, SummaryLine]
+Record = FrameLine | StateLine | ErrorLine | CommandLine | PoseLine | SummaryLine
 #: What the pipeline itself emits through ``on_record``.
-PipelineRecord = Union[FrameLine, StateLine, ErrorLine]
+PipelineRecord = FrameLine | StateLine | ErrorLine

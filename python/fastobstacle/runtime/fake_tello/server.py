@@ -144,7 +144,8 @@ class FakeTello:
 
     def kinematics(self) -> Kinematics:
         with self._lock:
-            return Kinematics(pose=self._pose(), velocity=tuple(float(v) for v in self._vel),
+            vx, vy, vz = (float(v) for v in self._vel)
+            return Kinematics(pose=self._pose(), velocity=(vx, vy, vz),
                               yaw_rate=self._yaw_rate, mode=self._mode, battery=self._battery,
                               motor_time=self._motor_time, rc=self._rc)
 
@@ -249,7 +250,7 @@ class FakeTello:
         while not self._stop.is_set():
             try:
                 data, addr = sock.recvfrom(2048)
-            except socket.timeout:
+            except TimeoutError:
                 continue
             except OSError as exc:
                 if self._stop.is_set():
@@ -496,8 +497,9 @@ class FakeTello:
             new_pos[2] = cfg.min_height_m
             self._vel[2] = max(self._vel[2], 0.0)
         self._pos = new_pos
-        if self._mode in ("flying", "taking_off", "landing") and self.world.collides(tuple(float(v) for v in new_pos)):
-            self.collisions.append(Collision(now, tuple(float(v) for v in new_pos)))
+        at = (float(new_pos[0]), float(new_pos[1]), float(new_pos[2]))
+        if self._mode in ("flying", "taking_off", "landing") and self.world.collides(at):
+            self.collisions.append(Collision(now, at))
             self._cut_motors("collision")
 
     # ---------------------------------------------------------------- state

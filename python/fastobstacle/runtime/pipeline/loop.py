@@ -36,7 +36,7 @@ import time
 from collections import deque
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import Any, Protocol, Union
+from typing import Any, Protocol
 import numpy as np
 from fastobstacle._validate import check_callable, check_instance, check_int, check_number
 from fastobstacle.obstacles.debounce import DebounceConfig, Debouncer
@@ -65,7 +65,7 @@ class AliveController(Protocol):
 
 
 #: What the pipeline commands: ``link_age_s()`` is preferred when a controller has both.
-Controller = Union[AgeController, AliveController]
+Controller = AgeController | AliveController
 
 
 @dataclass
@@ -189,7 +189,8 @@ class Pipeline:
         age_fn = getattr(c, "link_age_s", None)
         if callable(age_fn):
             return float(age_fn()) <= self.policy.config.link_timeout_s
-        return bool(getattr(c, "link_alive")())   # the constructor checked one of the two
+        alive = getattr(c, "link_alive")  # noqa: B009  (the union's other member has no link_alive; the constructor checked one of the two)
+        return bool(alive())
 
     def video_age_s(self, now: float | None = None) -> float:
         """Seconds since the capture time of the newest frame that got a decision (since start before any)."""

@@ -27,7 +27,7 @@ def _dji():
     return dj
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _check_dji_version() -> None:
     # DjiSockets relies on djitellopy 2.5's module globals (client_socket, threads_initialized, drones).
     from importlib.metadata import PackageNotFoundError, version
@@ -138,7 +138,7 @@ class DjiSockets:
                 self._dj.drones.pop(self.host, None)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _link_tello_class():
     dj = _dji()
 

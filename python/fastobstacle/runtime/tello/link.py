@@ -516,7 +516,7 @@ class TelloLink:
     # ------------------------------------------------------------------ state and health
     def state(self) -> dict:
         """The last state packet as djitellopy parsed it (``bat``, ``h``, ``pitch``, ``roll``, ``yaw``, …)."""
-        self.tello
+        _ = self.tello   # raises TelloLinkError when not connected
         return dict(self._dji_drone().get("state", {}))
 
     def state_age(self) -> float:
