@@ -63,11 +63,15 @@ def test_every_extra_named_exists_in_pyproject():
     ({"mujoco"}, "import fastobstacle.sim", "sim"),
     ({"torch"}, "from fastobstacle.train import depth; depth._torch()", "train"),
     ({"skimage"}, "from fastobstacle.io.middlebury import middlebury_motorcycle; middlebury_motorcycle()", "eval"),
+    ({"djitellopy"}, "from fastobstacle.runtime.tello._djitellopy import _dji; _dji()", "tello"),
+    ({"onnx"}, "from fastobstacle.detection.darknet import build_onnx, parse_network; build_onnx(None, None)", "convert"),
 ])
 def test_a_missing_extra_says_which_to_install(blocked, code, extra):
     done = run_without(blocked, code)
     assert done.returncode != 0
     assert "MissingExtraError" in done.stderr and f"pip install 'fastobstacle[{extra}]'" in done.stderr, done.stderr
+    if "djitellopy" in blocked:   # its own requirement would shadow opencv-python-headless: the hint says so
+        assert "pip install --no-deps djitellopy==2.5.0" in done.stderr
 
 
 def test_import_fastobstacle_needs_no_extra_and_stays_light():

@@ -42,7 +42,7 @@ class MissingExtraError(ImportError):
     def __init__(self, module: str, needed_by: str, extra: str) -> None:
         self.module_name = module
         self.extra = extra
-        super().__init__(f"{needed_by} needs {module}: pip install 'fastobstacle[{extra}]'{_AFTERWARDS.get(module, '')}",
+        super().__init__(f"{needed_by} needs {module}: pip install 'fastobstacle[{extra}]'{_AFTERWARDS.get(module.split('.')[0], '')}",
                          name=module)
 
 

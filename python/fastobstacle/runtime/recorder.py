@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import logging
 import threading
 import time
@@ -10,6 +9,7 @@ from pathlib import Path
 from typing import Any
 import cv2
 import numpy as np
+from fastobstacle._report import json_line
 from fastobstacle._drawing import caption
 from fastobstacle.obstacles.config import ObstacleConfig
 from fastobstacle.runtime.pipeline.loop import FrameRecord
@@ -46,10 +46,10 @@ class FlightRecorder:
     def record(self, rec: Record) -> None:
         if rec.get("type") == "state":
             self.state = rec["state"]   # type: ignore[typeddict-item]
-        line = json.dumps(rec, default=_json_default)
+        line = json_line(rec)   # the one JSON writer: numpy → Python, NaN → null
         with self._lock:
             if not self._jsonl.closed:
-                self._jsonl.write(line + "\n")
+                self._jsonl.write(line)
 
     def command(self, t: float, rc: tuple[int, int, int, int] | None, state: str) -> None:
         line: CommandLine = {"type": "command", "t": round(t, 4), "rc": None if rc is None else list(rc), "land": rc is None,
@@ -101,14 +101,3 @@ class FlightRecorder:
             if not self._jsonl.closed:
                 self._jsonl.close()
 
-
-def _json_default(o: Any) -> Any:
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, (np.floating,)):
-        return float(o)
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, tuple):
-        return list(o)
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")

@@ -9,6 +9,7 @@ from os import PathLike
 from pathlib import Path
 from typing import Any
 import numpy as np
+from fastobstacle._extras import require
 from fastobstacle._core import InvalidInputError
 from fastobstacle._onnx import ModelContract
 from fastobstacle.detection.darknet.weights import DARKNET_BN_EPS, DarknetWeights, fuse_batchnorm, read_weights
@@ -111,11 +112,7 @@ def build_onnx(network: Network, weights: DarknetWeights, *, fuse_bn: bool = Tru
                class_names: list[str] | None = None, doc: str = "",
                contract: ModelContract | Mapping[str, Any] | None = None) -> Any:
     """The ONNX ``ModelProto`` of ``network`` with ``weights`` (see :func:`to_onnx`)."""
-    try:
-        import onnx
-    except ImportError:  # pragma: no cover - depends on the environment
-        raise ImportError("fastobstacle.darknet needs the 'onnx' package to build graphs: "
-                          "pip install 'fastobstacle[convert]'") from None
+    onnx = require("onnx", "fastobstacle.detection.darknet's ONNX export", extra="convert")
     g = _Graph(onnx)
     outs: list[str] = []
     heads: list[str] = []

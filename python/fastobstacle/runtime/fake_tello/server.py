@@ -52,6 +52,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from fractions import Fraction
 import numpy as np
+from fastobstacle._extras import require
 from fastobstacle.runtime.fake_tello.physics import BoxRoom, Collision, Kinematics, Pose, World
 from fastobstacle.runtime.fake_tello.config import FakeTelloConfig, Faults, GRAVITY, LOOPBACK, MAX_VIDEO_DATAGRAM, _STATE_FORMAT
 from fastobstacle.runtime.fake_tello.video import HorizonRenderer
@@ -548,7 +549,7 @@ class FakeTello:
 
     # ---------------------------------------------------------------- video
     def _make_encoder(self):
-        import av   # PyAV; its wheels carry libx264
+        av = require("av", "FakeTello's H.264 video", extra="tello")   # PyAV; its wheels carry libx264
 
         w, h = self.config.video_size
         fps = Fraction(self.config.fps).limit_denominator(1001)

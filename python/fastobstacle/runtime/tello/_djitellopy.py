@@ -10,6 +10,7 @@ import threading
 import time
 from fractions import Fraction
 import numpy as np
+from fastobstacle._extras import require
 from fastobstacle.errors import TelloLinkError
 from fastobstacle._validate import check_host, check_port
 
@@ -17,12 +18,8 @@ log = logging.getLogger(__name__)
 
 
 def _dji():
-    try:
-        import djitellopy.tello as dj
-    except ImportError as exc:   # pragma: no cover - depends on the environment
-        raise ImportError("fastobstacle.tello needs djitellopy 2.5: pip install 'fastobstacle[tello]' && "
-                          "pip install --no-deps djitellopy (see the README: its opencv-python dependency "
-                          "would shadow opencv-python-headless)") from exc
+    # The hint says --no-deps: djitellopy's opencv-python requirement would shadow opencv-python-headless.
+    dj = require("djitellopy.tello", "fastobstacle.runtime.tello (djitellopy 2.5)", extra="tello")
     _check_dji_version()
     return dj
 
@@ -169,7 +166,7 @@ def _link_tello_class():
 def _wake_video_reader(video_port: int, shape: tuple[int, ...]) -> None:
     """Sends three tiny-bitrate H.264 frames (a key frame first, with its headers) of the stream's size to
     127.0.0.1:``video_port``, the socket the reader listens on. Loopback only, whatever the drone's address."""
-    import av
+    av = require("av", "the link's video wake-up", extra="tello")
 
     h, w = (int(shape[0]) // 2 * 2, int(shape[1]) // 2 * 2)
     enc = av.codec.CodecContext.create("libx264", "w")
