@@ -70,3 +70,23 @@ def test_middlebury_motorcycle_has_metric_depth_in_the_documented_range():
     assert 2.0 < np.nanmin(depth) and np.nanmax(depth) < 5.1
     # Self-consistency: the ground truth scores perfectly against itself.
     assert depth_metrics(np.nan_to_num(depth, nan=3.0), depth)["delta1"] == 1.0
+
+
+def test_cli_reads_a_models_contract_when_no_encoding_is_given(tmp_path):
+    # The shipped model records its encoding (densedepth) and input size in its metadata: `--model` alone must
+    # score it exactly as the default does, and a contradicting `--encoding metric` must change the numbers.
+    from fastobstacle._onnx import packaged
+
+    write_set(tmp_path / "set")
+
+    def rel(*extra: str) -> float:
+        out = subprocess.run([sys.executable, "-m", "fastobstacle", "eval", "depth", "--data", str(tmp_path / "set"),
+                              "--no-baselines", "--json", str(tmp_path / "r.json"), *extra],
+                             capture_output=True, text=True, timeout=120)
+        assert out.returncode == 0, out.stderr
+        rows = json.loads((tmp_path / "r.json").read_text())["results"][str(tmp_path / "set")]
+        return next(v for k, v in rows.items() if k.startswith("fastobstacle"))["rel"]
+
+    shipped = str(packaged("depth"))
+    assert rel("--model", shipped) == pytest.approx(rel())
+    assert rel("--model", shipped, "--encoding", "metric") != pytest.approx(rel())

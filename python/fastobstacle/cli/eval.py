@@ -129,12 +129,12 @@ def add_parsers(sub: argparse._SubParsersAction, common: argparse.ArgumentParser
     ed.add_argument("--data", type=existing_dir, default=None, help="folder of rgb/depth PNG pairs (depth uint16 mm)")
     ed.add_argument("--middlebury", action="store_true", help="also the real Middlebury 2014 Motorcycle pair (scikit-image)")
     ed.add_argument("--model", type=existing_file, default=None, help="ONNX depth model (default: the shipped one)")
-    ed.add_argument("--encoding", default="metric", choices=["metric", "densedepth", "inverse", "relative_inverse"],
-                    help="output encoding of --model (default: %(default)s)")
+    ed.add_argument("--encoding", default=None, choices=["metric", "densedepth", "inverse", "relative_inverse"],
+                    help="output encoding of --model (default: the model's own contract, else metric)")
     ed.add_argument("--input-size", type=parse_size, metavar="WxH", default=None,
                     help="input width x height of --model, e.g. 320x240 (default: read from the model)")
-    ed.add_argument("--color", choices=["rgb", "bgr"], default="rgb",
-                    help="channel order --model was trained on (default: %(default)s)")
+    ed.add_argument("--color", choices=["rgb", "bgr"], default=None,
+                    help="channel order --model was trained on (default: the model's own contract, else rgb)")
     ed.add_argument("--align", choices=["none", "median", "scale_shift", "scale_shift_inverse"], default="none",
                     help="align predictions to the ground truth first, for relative models (default: %(default)s)")
     ed.add_argument("--swapped-rel", action="store_true", help="report the reference code's swapped REL, mean(|p-g|/p)")
