@@ -31,7 +31,7 @@ def test_stub_matches_the_built_module():
 
 def test_integer_overflow_in_the_core_is_an_internal_error_in_release_builds_too():
     assert _core._overflow_for_tests(2**64 - 2, 1) == 2**64 - 1
-    # Without `overflow-checks = true` for the core and the binding this wraps to 0 in a release build.
+    # Without `overflow-checks = true` for the core this wraps to 0 in a release build.
     with pytest.raises(fo.InternalError, match="overflow"):
         _core._overflow_for_tests(2**64 - 1, 1)
 

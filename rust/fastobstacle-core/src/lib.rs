@@ -32,6 +32,7 @@ pub use error::{Error, Result};
 /// build of this crate panics on integer overflow (`overflow-checks = true` in the workspace's release
 /// profile for this package) instead of wrapping silently; no kernel uses it.
 #[doc(hidden)]
+#[inline(never)] // compiled here, under this crate's profile, not inlined into the binding's
 pub fn overflow_probe(a: usize, b: usize) -> usize {
     a + b
 }
