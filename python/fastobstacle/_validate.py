@@ -7,7 +7,9 @@ kernels read raw row-major memory). Contiguous native arrays go through untouche
 
 from __future__ import annotations
 
+import argparse
 import ipaddress
+import re
 import math
 from collections.abc import Iterable
 from typing import cast
@@ -190,3 +192,21 @@ def check_positive(value: object, name: str, *, allow_zero: bool = False) -> flo
     if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
         raise InvalidInputError(f"{name}: expected a finite number {'≥' if allow_zero else '>'} 0, got {value!r}")
     return v
+
+
+# --- sizes on command lines (the CLI and the training scripts) ---------------------------------------------
+
+_SIZE = re.compile(r"^\s*(\d+)\s*[xX×]\s*(\d+)\s*$")
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """``"320x240"`` → ``(320, 240)``: width × height in pixels, both ≥ 1."""
+    m = _SIZE.match(str(text))
+    if not m:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT in pixels, e.g. 320x240, got {text!r}")
+    w, h = int(m.group(1)), int(m.group(2))
+    if w < 1 or h < 1:
+        raise argparse.ArgumentTypeError(f"width and height must be ≥ 1, got {text!r}")
+    return w, h
+
+

@@ -5,21 +5,10 @@ argument and exits with status 2."""
 from __future__ import annotations
 
 import argparse
-import re
 from pathlib import Path
 
-_SIZE = re.compile(r"^\s*(\d+)\s*[xX×]\s*(\d+)\s*$")
+from fastobstacle._validate import parse_size as parse_size  # the one WxH parser, shared with train/
 
-
-def parse_size(text: str) -> tuple[int, int]:
-    """``"320x240"`` → ``(320, 240)``: width × height in pixels, both ≥ 1."""
-    m = _SIZE.match(str(text))
-    if not m:
-        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT in pixels, e.g. 320x240, got {text!r}")
-    w, h = int(m.group(1)), int(m.group(2))
-    if w < 1 or h < 1:
-        raise argparse.ArgumentTypeError(f"width and height must be ≥ 1, got {text!r}")
-    return w, h
 
 
 def existing_path(text: str) -> Path:

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from fastobstacle._extras import require
+from fastobstacle._validate import parse_size
 from fastobstacle._onnx import write_contract
 from fastobstacle.io.depth_files import find_rgbd_pairs
 from fastobstacle.train.contracts import depth_contract
@@ -158,7 +159,7 @@ def train(data: Path | list[Path], out: Path, *, epochs: int = 20, batch: int = 
         raise SystemExit(f"input_size: the encoder needs at least 32×32, got {input_size}")
     # provenance: the command (as its arguments), data sets by their generator's record, no local paths
     argv = ["--data", *map(str, folders), "--out", str(out), "--epochs", str(epochs), "--batch", str(batch),
-            "--lr", str(lr), "--seed", str(seed), "--width", str(width), "--input-size", *map(str, input_size),
+            "--lr", str(lr), "--seed", str(seed), "--width", str(width), "--input-size", f"{input_size[1]}x{input_size[0]}",
             "--l1-weight", str(l1_weight)]
     argv += (["--threads", str(threads)] if threads else []) + (["--checkpoint"] if checkpoint else [])
     argv += ["--init", Path(init).name] if init is not None else []
@@ -241,8 +242,8 @@ def export_onnx(model, out: Path, input_size: tuple[int, int] = INPUT_SIZE) -> N
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m fastobstacle.train.depth", description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, nargs="+", required=True, help="folders of RGB + depth PNG pairs")
-    ap.add_argument("--input-size", type=int, nargs=2, metavar=("H", "W"), default=INPUT_SIZE,
-                    help="network input, height width (default: %(default)s)")
+    ap.add_argument("--input-size", type=parse_size, metavar="WxH", default=(INPUT_SIZE[1], INPUT_SIZE[0]),
+                    help=f"network input, width x height (default: {INPUT_SIZE[1]}x{INPUT_SIZE[0]})")
     ap.add_argument("--l1-weight", type=float, default=0.1,
                     help="weight of the depth term of the loss (default: the reference's %(default)s)")
     ap.add_argument("--init", type=Path, default=None, help="start from these PyTorch weights (.pt)")
@@ -258,7 +259,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     meta = train(args.data, args.out, epochs=args.epochs, batch=args.batch, lr=args.lr, seed=args.seed,
                  width=args.width, threads=args.threads, checkpoint=args.checkpoint, init=args.init,
-                 input_size=tuple(args.input_size), l1_weight=args.l1_weight)
+                 input_size=(args.input_size[1], args.input_size[0]), l1_weight=args.l1_weight)
     print(json.dumps(meta["train"], indent=2))
     return 0
 
