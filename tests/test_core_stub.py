@@ -15,17 +15,17 @@ import pytest
 import fastobstacle as fo
 from fastobstacle import _core
 
-PYTHON_DIR = Path(__file__).resolve().parents[1] / "python"
-
-
 @pytest.mark.skipif(importlib.util.find_spec("mypy") is None, reason="mypy is not installed")
-def test_stub_matches_the_built_module():
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(PYTHON_DIR), os.environ.get("PYTHONPATH", "")])}
-    allow = PYTHON_DIR / "fastobstacle" / "_core.stubtest-allowlist"
-    cmd = [sys.executable, "-m", "mypy.stubtest", "fastobstacle._core"]
-    if allow.exists():
-        cmd += ["--allowlist", str(allow)]
-    r = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
+def test_stub_matches_the_built_module(tmp_path):
+    # Check the package that is imported here (an installed wheel in CI, the source tree with an editable install),
+    # from an empty folder with a config of its own: the project's mypy_path would put the source tree, which
+    # has no built extension after a plain `pip install .`, in front of it.
+    package_root = Path(fo.__file__).resolve().parents[1]
+    config = tmp_path / "mypy.ini"
+    config.write_text("[mypy]\nignore_missing_imports = True\n")
+    env = {**os.environ, "PYTHONPATH": str(package_root)}
+    cmd = [sys.executable, "-m", "mypy.stubtest", "fastobstacle._core", "--mypy-config-file", str(config)]
+    r = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=tmp_path, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
 
 
