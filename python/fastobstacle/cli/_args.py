@@ -5,8 +5,11 @@ argument and exits with status 2."""
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
+from typing import Any
 from pathlib import Path
 
+from fastobstacle._validate import check_int, check_number, check_probability
 from fastobstacle._validate import parse_size as parse_size  # the one WxH parser, shared with train/
 
 
@@ -41,32 +44,28 @@ def model_override(text: str) -> tuple[str, Path]:
     return key, Path(value)
 
 
-def positive_int(text: str) -> int:
+def _from_text(text: str, convert: Callable[[str], Any], check: Callable[[Any], Any]) -> Any:
+    """``check(convert(text))``, its error as argparse's: the rule itself is the library's one (``_validate``)."""
     try:
-        v = int(text)
+        value = convert(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be ≥ 1, got {v}")
-    return v
+        raise argparse.ArgumentTypeError(f"expected {'an integer' if convert is int else 'a number'}, got {text!r}") from None
+    try:
+        return check(value)
+    except (TypeError, ValueError) as exc:   # InvalidInputError is a ValueError
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("value: ") or f"invalid value {text!r}") from None
+
+
+def positive_int(text: str) -> int:
+    """An integer ≥ 1."""
+    return _from_text(text, int, lambda v: check_int(v, "value", min=1))
 
 
 def fraction(text: str) -> float:
     """A number in [0, 1]."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not 0.0 <= v <= 1.0:
-        raise argparse.ArgumentTypeError(f"must be in [0, 1], got {v}")
-    return v
+    return _from_text(text, float, lambda v: check_probability(v, "value"))
 
 
 def positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (v > 0 and v != float("inf")):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {v}")
-    return v
+    """A finite number > 0."""
+    return _from_text(text, float, lambda v: check_number(v, "value", min=0.0, min_open=True))
