@@ -1,6 +1,6 @@
 """The package's layering, checked on every import statement (lazy ones inside functions included).
 
-Layers, bottom to top: private helpers (``fastobstacle._*``, ``errors``, ``images``) → ``geometry`` → the domains
+Layers, bottom to top: private helpers (``fastobstacle._*``, ``errors``, ``images``, ``parallel``) → ``geometry`` → the domains
 (``depth``; ``obstacles`` and ``detection`` above it; ``io``) → ``viz`` and ``sim`` → ``eval`` and ``runtime``
 → ``train`` → ``cli``. A module may import its own subpackage and anything its subpackage is allowed below.
 A new arrow that breaks the order fails here, naming the file, the line and the import.
@@ -15,7 +15,7 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "python" / "fastobstacle"
 
-BASE = "_base"   # fastobstacle._core, _lazy, _validate, _onnx, _drawing, _report, errors, images
+BASE = "_base"   # fastobstacle._core, _lazy, _validate, _onnx, _drawing, _report, errors, images, parallel
 DOMAINS = {"geometry", "depth", "obstacles", "detection", "io"}
 
 #: What each part of the package may import (besides itself).
@@ -43,7 +43,7 @@ def part_of(module: str) -> str | None:
     if len(parts) == 1:
         return None
     head = parts[1]
-    if head.startswith("_") or head in ("errors", "images"):
+    if head.startswith("_") or head in ("errors", "images", "parallel"):
         return None if head == "__main__" else BASE
     return head
 

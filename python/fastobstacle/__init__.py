@@ -105,8 +105,12 @@ _EXPORTS = {
     "DetectorConfig": "fastobstacle.detection.detector",
     "DroneConfig": "fastobstacle.detection.drones",
     "DroneFinder": "fastobstacle.detection.drones",
+    # where work runs
+    "Runner": "fastobstacle.parallel",
+    "run_items": "fastobstacle.parallel",
     # subpackages and modules
     "errors": "fastobstacle.errors",
+    "parallel": "fastobstacle.parallel",
     "geometry": "fastobstacle.geometry",
     "obstacles": "fastobstacle.obstacles",
     "depth": "fastobstacle.depth",

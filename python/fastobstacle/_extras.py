@@ -22,6 +22,7 @@ EXTRAS: dict[str, str] = {
     "onnx": "convert",
     "OpenGL": "sim",
     "sklearn": "bench",
+    "ray": "ray",
 }
 
 #: Extras whose install needs more than pip's resolver (djitellopy requires the GUI OpenCV; see the README).

@@ -69,3 +69,32 @@ def fraction(text: str) -> float:
 def positive_float(text: str) -> float:
     """A finite number > 0."""
     return _from_text(text, float, lambda v: check_number(v, "value", min=0.0, min_open=True))
+
+
+def add_runner_args(parser: argparse.ArgumentParser) -> None:
+    """``--workers N``, ``--ray [ADDRESS]`` and ``--retries K``: where the command's items run (fastobstacle.parallel)."""
+    g = parser.add_argument_group("where the work runs")
+    g.add_argument("--workers", type=positive_int, default=None,
+                   help="local worker processes (default: 1, this process); with --ray, the CPUs of the local cluster it starts")
+    g.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS",
+                   help="run on Ray (the ray extra): a cluster at ADDRESS ('auto', HOST:PORT), or without ADDRESS "
+                        "a local one started on 127.0.0.1 for this run")
+    g.add_argument("--retries", type=_non_negative_int, default=2,
+                   help="extra tries of an item that fails or whose worker dies (default: %(default)s)")
+
+
+def _non_negative_int(text: str) -> int:
+    return _from_text(text, int, lambda v: check_int(v, "value", min=0))
+
+
+def runner_from_args(args: argparse.Namespace):
+    """The :class:`fastobstacle.parallel.Runner` of ``add_runner_args``'s options."""
+    from fastobstacle.parallel import Runner
+
+    workers = args.workers if args.workers is not None else (None if args.ray == "local" else 1)
+    if args.ray is not None and args.ray != "local" and args.workers is not None:
+        from fastobstacle.errors import InvalidInputError
+
+        raise InvalidInputError("--workers: a running Ray cluster has its own CPUs; give --workers only "
+                                "with a local one (--ray without an address)")
+    return Runner(workers=workers, ray=args.ray, retries=args.retries)
