@@ -91,7 +91,7 @@ def runner_from_args(args: argparse.Namespace):
     """The :class:`fastobstacle.parallel.Runner` of ``add_runner_args``'s options."""
     from fastobstacle.parallel import Runner
 
-    workers = args.workers if args.workers is not None else (None if args.ray == "local" else 1)
+    workers = args.workers if args.workers is not None else (None if args.ray is not None else 1)
     if args.ray is not None and args.ray != "local" and args.workers is not None:
         from fastobstacle.errors import InvalidInputError
 
