@@ -66,6 +66,11 @@ def fraction(text: str) -> float:
     return _from_text(text, float, lambda v: check_probability(v, "value"))
 
 
+def non_negative_float(text: str) -> float:
+    """A finite number ≥ 0."""
+    return _from_text(text, float, lambda v: check_number(v, "value", min=0.0))
+
+
 def positive_float(text: str) -> float:
     """A finite number > 0."""
     return _from_text(text, float, lambda v: check_number(v, "value", min=0.0, min_open=True))

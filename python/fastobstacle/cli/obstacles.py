@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from fastobstacle._report import format_table
-from fastobstacle.cli._args import existing_path, positive_float, positive_int
+from fastobstacle.cli._args import existing_path, non_negative_float, positive_float, positive_int
 from fastobstacle.obstacles.config import PRESETS
 
 
@@ -62,6 +62,67 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_see(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from fastobstacle.depth.model import DepthModel
+    from fastobstacle.io.frames import iter_rgb_frames
+    from fastobstacle.obstacles.batch import see_rgb_frames
+    from fastobstacle.obstacles.config import obstacle_config
+    from fastobstacle.obstacles.monocular import MonocularObstacleDetector
+
+    model = DepthModel.default(threads=args.threads) if args.model is None else DepthModel.from_onnx(args.model, threads=args.threads)
+    detector = MonocularObstacleDetector(model, obstacle_config(args.preset, stop_distance=args.stop_distance))
+    parallax = None
+    if args.speed is not None:
+        from fastobstacle.geometry.camera import Pinhole
+        from fastobstacle.obstacles.parallax import MotionParallax, ParallaxConfig
+
+        # the cue's pixel thresholds hold at 320 x 240: frames are resized to it, the pinhole with them
+        parallax = MotionParallax(ParallaxConfig(stop_distance=args.stop_distance), camera=Pinhole.from_fov(args.hfov, 320, 240))
+    frames = iter_rgb_frames(args.sources, fps=args.fps, max_frames=args.max_frames)
+    records = see_rgb_frames(tqdm(frames, desc="RGB → depth → Algorithm 1", unit="frame"), args.out, detector,
+                             parallax=parallax, speed_mps=args.speed, video_fps=None if args.no_video else args.fps,
+                             images_every=args.every, show=_live_window() if args.show else None)
+    rows = [[r["frame"], f"{r['t']:.2f}", "OBSTACLE" if r["obstacle"] else "clear", f"{r['algorithm1']['roi_fraction']:.2f}",
+             "-" if r["motion_cue"] is None else ("obstacle" if r["motion_cue"]["obstacle"] else "clear"),
+             f"{r['timings_ms']['total'] + r['timings_ms']['motion_cue']:.1f}"] for r in records]
+    n = sum(r["obstacle"] for r in records)
+    med = float(np.median([r["timings_ms"]["total"] + r["timings_ms"]["motion_cue"] for r in records])) if records else float("nan")
+    print(format_table(["frame", "t (s)", "decision", "roi", "motion cue", "ms"], rows, align="<>><<>",
+                       footer=f"{len(records)} frames, {n} with an obstacle ({args.preset} preset, "
+                              f"{Path(model.source).name}); median {med:.1f} ms per frame. "
+                              f"{'' if args.no_video else 'see.mp4, '}pictures and summary.jsonl in {args.out}"))
+    return 0
+
+
+def _live_window():
+    """``show(picture)`` in an OpenCV window, or None with a warning where OpenCV has no GUI (the headless wheel)
+    or there is no display."""
+    import logging
+    import os
+
+    import cv2
+
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")) and os.name != "nt":
+        logging.getLogger("fastobstacle.cli").warning("--show: no display; writing files only")
+        return None
+
+    state = {"ok": True}
+
+    def show(pic):
+        if not state["ok"]:
+            return
+        try:
+            cv2.imshow("fastobstacle see", pic)
+            cv2.waitKey(1)
+        except cv2.error:
+            state["ok"] = False
+            logging.getLogger("fastobstacle.cli").warning("--show: this OpenCV has no GUI (opencv-python-headless); "
+                                                          "writing files only")
+    return show
+
+
 def _preset_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--preset", choices=PRESETS, default="reference",
                    help="Algorithm 1 parameters: the reference's, or the metric, center, path presets of flying "
@@ -81,6 +142,29 @@ def add_parsers(sub: argparse._SubParsersAction, common: argparse.ArgumentParser
                       help="Algorithm 1 alone on the shipped analytic depth sequence (no network)")
     demo.add_argument("--threads", type=positive_int, default=2, help="onnxruntime threads (default: %(default)s)")
     demo.set_defaults(func=cmd_demo)
+
+    see = sub.add_parser("see", parents=[common], help="RGB → depth → Algorithm 1 on your own photos, videos or camera",
+                         description="The monocular path on frames you bring: image files, folders of images, video "
+                         "files, or a camera index (0, 1, …). Each frame → a depth model (the shipped one or --model) → "
+                         "Algorithm 1 with the preset; with --speed also the motion cue. Writes see.mp4, pictures and "
+                         "summary.jsonl, and prints a per-frame table.")
+    see.add_argument("sources", nargs="+", metavar="SOURCE", help="image, folder of images, video file, or camera index")
+    see.add_argument("--out", type=Path, default=Path("fastobstacle-see"), help="output folder (default: %(default)s)")
+    _preset_args(see)
+    see.add_argument("--model", type=existing_path, default=None,
+                     help="ONNX depth model; its preprocessing comes from its own metadata (default: the shipped one)")
+    see.add_argument("--threads", type=positive_int, default=2, help="onnxruntime threads (default: %(default)s)")
+    see.add_argument("--fps", type=positive_float, default=30.0,
+                     help="frame rate of image sequences and of see.mp4; videos keep their own timestamps (default: %(default)s)")
+    see.add_argument("--speed", type=non_negative_float, default=None, metavar="M/S",
+                     help="the camera's forward speed: turns on the motion cue for frame sequences (default: off)")
+    see.add_argument("--hfov", type=positive_float, default=82.6,
+                     help="horizontal field of view of the camera, degrees, for the motion cue (default: the Tello's %(default)s)")
+    see.add_argument("--max-frames", type=positive_int, default=None, help="stop after this many frames (a camera runs until then)")
+    see.add_argument("--every", type=int, default=1, help="write every K-th picture as PNG, 0 for none (default: %(default)s)")
+    see.add_argument("--no-video", action="store_true", help="do not write see.mp4")
+    see.add_argument("--show", action="store_true", help="show each picture in a window (needs a display and OpenCV with GUI)")
+    see.set_defaults(func=cmd_see)
 
     det = sub.add_parser("detect", parents=[common], help="run Algorithm 1 on depth maps (.npy, 16-bit PNG, .npz, folders)",
                          description="Algorithm 1 on depth maps you bring: one annotated PNG per frame, "

@@ -43,3 +43,83 @@ def detect_depth_frames(frames: Iterable[tuple[str, np.ndarray]], out: str | Pat
                 if not cv2.imwrite(str(path), result.plot(depth)):
                     raise OSError(f"could not write {path}")
     return records
+
+
+def see_rgb_frames(frames: Iterable, out: str | Path, detector, *, parallax=None, speed_mps: float | None = None,
+                   video_fps: float | None = None, images_every: int = 1, show=None) -> list[dict]:
+    """RGB → depth → Algorithm 1 (``detector``: a
+    :class:`~fastobstacle.obstacles.monocular.MonocularObstacleDetector`) over a user's frames (objects with
+    ``name``, ``t`` and ``rgb``, e.g. :func:`fastobstacle.io.frames.iter_rgb_frames`), optionally fused with the
+    motion cue (``parallax``: a :class:`~fastobstacle.obstacles.parallax.MotionParallax`, fed the constant
+    forward speed ``speed_mps`` and each frame's time; it runs on the frame resized to its camera's size).
+
+    Writes into ``out``: ``summary.jsonl`` (per frame: name, source, time, the decision, Algorithm 1's record,
+    the motion cue's verdict, per-stage milliseconds), every ``images_every``-th picture as ``<name>.png`` (0:
+    none) in the paper's layout with the verdict captioned, and with ``video_fps`` a ``see.mp4`` of every
+    picture. ``show(picture)`` (a live window) is called with each picture. Returns the records."""
+    import time as _time
+
+    from fastobstacle._drawing import caption_strip
+    from fastobstacle._validate import check_int, check_number
+
+    check_int(images_every, "images_every", min=0)
+    if parallax is not None:
+        if speed_mps is None:
+            raise InvalidInputError("speed_mps: the motion cue needs the forward speed of the camera (m/s)")
+        check_number(speed_mps, "speed_mps", min=0.0)
+    if video_fps is not None:
+        check_number(video_fps, "video_fps", min=0.0, min_open=True)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    records: list[dict] = []
+    writer = None
+    size: tuple[int, int] = (0, 0)
+    last_t: float | None = None
+    video = out / "see.mp4"
+    try:
+        with open(out / "summary.jsonl", "w", encoding="utf-8") as summary:
+            for i, frame in enumerate(frames):
+                r = detector.detect(frame.rgb, color="rgb")
+                motion = None
+                t_motion = 0.0
+                if parallax is not None:
+                    if last_t is not None and frame.t <= last_t:
+                        parallax.reset()   # time went back: a new sequence (the next video, a folder after a video)
+                    last_t = float(frame.t)
+                    h, w = parallax.camera.shape if parallax.camera is not None else (240, 320)
+                    small = frame.rgb if frame.rgb.shape[:2] == (h, w) else cv2.resize(frame.rgb, (w, h), interpolation=cv2.INTER_AREA)
+                    a = _time.perf_counter()
+                    motion = parallax.update(small, speed_mps=float(speed_mps), t=float(frame.t))  # type: ignore[arg-type]
+                    t_motion = (_time.perf_counter() - a) * 1e3
+                obstacle = bool(r.obstacle or (motion is not None and motion.obstacle))
+                pic = r.plot(frame.rgb)
+                why = "depth model" if r.obstacle else ("motion cue" if obstacle else "")
+                text = f"{frame.name}  t={frame.t:.2f}s  " + (f"OBSTACLE ({why})" if obstacle else "clear")
+                pic = np.vstack([pic, caption_strip(pic.shape[1], text, colour=(0, 0, 255) if obstacle else (0, 200, 0))])
+                rec = {"frame": frame.name, "source": getattr(frame, "source", ""), "t": round(float(frame.t), 4),
+                       "obstacle": obstacle, "algorithm1": r.algorithm1.to_dict(),
+                       "motion_cue": None if motion is None else {"obstacle": bool(motion.obstacle), "held": bool(motion.held),
+                                                                  "points_in_path": int(np.count_nonzero(motion.in_path))},
+                       "timings_ms": {**{k: round(v, 3) for k, v in r.timings_ms.items()}, "motion_cue": round(t_motion, 3)}}
+                records.append(rec)
+                summary.write(json_line(rec))
+                if images_every and i % images_every == 0:
+                    path = out / f"{frame.name}.png"
+                    if not cv2.imwrite(str(path), pic):
+                        raise OSError(f"could not write {path}")
+                if video_fps is not None:
+                    if writer is None:
+                        writer = cv2.VideoWriter(str(video), cv2.VideoWriter.fourcc(*"mp4v"), float(video_fps),
+                                                 (pic.shape[1], pic.shape[0]))
+                        if not writer.isOpened():
+                            raise OSError(f"cannot write {video} (no mp4v encoder in this OpenCV)")
+                        size = (pic.shape[1], pic.shape[0])
+                    if (pic.shape[1], pic.shape[0]) != size:   # frames of several sizes: letterbox into the first's
+                        pic = cv2.resize(pic, size, interpolation=cv2.INTER_AREA)
+                    writer.write(pic)
+                if show is not None:
+                    show(pic)
+    finally:
+        if writer is not None:
+            writer.release()
+    return records
