@@ -118,3 +118,67 @@ def test_see_command_errors_exit_cleanly(tmp_path, capsys):
     assert "does not exist" in capsys.readouterr().err
     assert main(["see", str(tmp_path), "--speed", "-1"]) == 2
     assert "--speed" in capsys.readouterr().err
+
+
+def _kitti_line(key, M):
+    return f"{key}: " + " ".join(f"{v:.12e}" for v in np.asarray(M, float).ravel())
+
+
+def _sample_as_kitti(root, sample, frames):
+    """The shipped drone sample's frames in KITTI's split layout (velodyne/, calib/, image_2/)."""
+    for sub in ("velodyne", "calib", "image_2"):
+        (root / sub).mkdir(parents=True)
+    fx, fy, cx, cy, _, _ = sample.camera
+    P2 = np.array([[fx, 0, cx, 0], [0, fy, cy, 0], [0, 0, 1, 0]])
+    for i in frames:
+        name = f"{i:06d}"
+        pts = np.c_[sample.points[i], np.zeros(len(sample.points[i]))].astype(np.float32)
+        pts.tofile(root / "velodyne" / f"{name}.bin")
+        (root / "calib" / f"{name}.txt").write_text("\n".join([
+            _kitti_line("P0", P2), _kitti_line("P1", P2), _kitti_line("P2", P2), _kitti_line("P3", P2),
+            _kitti_line("R0_rect", np.eye(3)), _kitti_line("Tr_velo_to_cam", sample.T_cam_from_lidar[:3])]) + "\n")
+        cv2.imwrite(str(root / "image_2" / f"{name}.png"), sample.rgb[i][..., ::-1])
+
+
+def _detections(out):
+    return [json.loads(line)["detections"] for line in (out / "detections.jsonl").read_text().splitlines()]
+
+
+def test_detect_drones_on_kitti_frames_and_own_images(tmp_path):
+    from fastobstacle.cli import main
+    from fastobstacle.detection.drones import build_finders
+    from fastobstacle.io.samples import load_drone_frames
+
+    sample = load_drone_frames()
+    picks = [i for i, b in enumerate(sample.boxes) if len(b)][:2]
+    kitti = tmp_path / "kitti"
+    _sample_as_kitti(kitti, sample, picks)
+    out = tmp_path / "k"
+    assert main(["detect-drones", "--kitti", str(kitti), "--input", "inpaint", "--out", str(out), "--threads", "1"]) == 0
+    got = _detections(out)
+    finder = build_finders(["inpaint", "rgb"], threads=1)
+    want = [finder["inpaint"].detect(sample.rgb[i], points=sample.points[i], T_cam_from_lidar=sample.T_cam_from_lidar,
+                                     camera=sample.pinhole()).to_list() for i in picks]
+    assert len(got) == len(want) and any(got)      # the sample's drones are found through the KITTI files
+    for g, w in zip(got, want):
+        assert len(g) == len(w)
+        for a, b in zip(g, w):
+            assert a["score"] == pytest.approx(b["score"], abs=1e-4)
+
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    for i in picks:
+        cv2.imwrite(str(photos / f"{i:03d}.png"), sample.rgb[i][..., ::-1])
+    out2 = tmp_path / "i"
+    assert main(["detect-drones", "--images", str(photos), "--input", "rgb", "--out", str(out2), "--threads", "1"]) == 0
+    want = [finder["rgb"].detect(sample.rgb[i]).to_list() for i in picks]
+    assert [len(g) for g in _detections(out2)] == [len(w) for w in want]
+    assert (out2 / f"{picks[0]:03d}.png").exists()
+
+
+def test_detect_drones_own_images_need_the_rgb_input(tmp_path, capsys):
+    from fastobstacle.cli import main
+
+    assert main(["detect-drones", "--images", str(tmp_path), "--input", "inpaint"]) == 2
+    assert "needs LiDAR" in capsys.readouterr().err
+    assert main(["detect-drones", "--images", str(tmp_path), "--kitti", str(tmp_path)]) == 2

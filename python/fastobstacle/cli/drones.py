@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 import cv2
+import numpy as np
 
 from fastobstacle.cli._args import existing_dir, existing_file, existing_path, fraction, model_override, positive_int
 from fastobstacle.errors import InvalidInputError
@@ -18,6 +20,28 @@ def finders(args: argparse.Namespace, inputs: list[str], conf: float) -> dict:
     return build_finders(inputs, models=dict(args.models or []), conf=conf, threads=args.threads)
 
 
+def _kitti_frames(paths: list[Path], limit: int | None):
+    """Every KITTI frame of ``paths``: a frame folder (or a split folder with velodyne/, calib/, image_2/: each
+    of its scans), in order."""
+    from fastobstacle.io.formats.kitti import load_kitti_frame
+
+    out: list[Any] = []
+    for p in paths:
+        if (p / "velodyne").is_dir():
+            stems = sorted(f.stem for f in (p / "velodyne").glob("*.bin"))
+            if not stems:
+                raise InvalidInputError(f"--kitti: {p / 'velodyne'} holds no .bin scans")
+            out.extend(load_kitti_frame(p, frame=s) for s in stems[: None if limit is None else max(limit - len(out), 0)])
+        else:
+            out.append(load_kitti_frame(p))
+        if limit is not None and len(out) >= limit:
+            break
+    for k in out:
+        if k.image is None:
+            raise InvalidInputError(f"--kitti: frame {k.name} has no image; the detector needs the camera picture")
+    return out[:limit]
+
+
 def cmd_detect_drones(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -25,7 +49,21 @@ def cmd_detect_drones(args: argparse.Namespace) -> int:
     from fastobstacle.detection.drones import LABELS
     from fastobstacle.io.samples import load_drone_frames
 
-    if args.data is not None:
+    given = [n for n, v in (("--data", args.data), ("--images", args.images), ("--kitti", args.kitti)) if v]
+    if len(given) > 1:
+        args.parser.error(f"give one of --data, --images and --kitti, not {' and '.join(given)}")
+    camera: Any = None
+    T: Any = None
+    if args.images:
+        from fastobstacle.io.frames import iter_rgb_frames
+
+        if args.input != "rgb":
+            args.parser.error(f"--input {args.input} needs LiDAR; RGB images alone run --input rgb (or give --kitti)")
+        frames: list[tuple] = [(f.name, f.rgb, None, np.zeros((0, 4))) for f in iter_rgb_frames(args.images, max_frames=args.max_images)]
+    elif args.kitti:
+        frames = [(k.name, k.image_rgb, k.points, np.zeros((0, 4)), k.camera, k.T_cam_from_velo)
+                  for k in _kitti_frames(args.kitti, args.max_images)]
+    elif args.data is not None:
         from fastobstacle.io.drone_set import load_drone_set
 
         ds = load_drone_set(args.data, max_images=args.max_images)
@@ -88,6 +126,10 @@ def add_parsers(sub: argparse._SubParsersAction, common: argparse.ArgumentParser
                         "RGB-D → YOLO. Writes one annotated PNG per frame (detections in colour, ground truth in "
                         "white, the depth channel beside) and detections.jsonl.")
     dd.add_argument("--data", type=existing_dir, default=None, help="a `fastobstacle sim drones` folder (default: the shipped sample)")
+    dd.add_argument("--images", nargs="+", default=None, metavar="SOURCE",
+                    help="your own RGB images, folders of them, or videos (with --input rgb: no LiDAR)")
+    dd.add_argument("--kitti", nargs="+", type=existing_dir, default=None, metavar="DIR",
+                    help="KITTI frames: a folder with one scan, calib and image, or a split folder (velodyne/, calib/, image_2/)")
     dd.add_argument("--input", choices=INPUTS, default="inpaint", help="detector input (default: %(default)s)")
     add_models_arg(dd)
     dd.add_argument("--conf", type=fraction, default=0.2, help="score threshold (default: %(default)s)")
@@ -95,7 +137,7 @@ def add_parsers(sub: argparse._SubParsersAction, common: argparse.ArgumentParser
     dd.add_argument("--max-images", type=positive_int, default=None, help="at most this many frames (default: all)")
     dd.add_argument("--no-truth", action="store_true", help="do not draw the ground-truth boxes")
     dd.add_argument("--out", type=Path, default=Path("fastobstacle-drones"), help="output folder (default: %(default)s)")
-    dd.set_defaults(func=cmd_detect_drones)
+    dd.set_defaults(func=cmd_detect_drones, parser=dd)
 
     conv = sub.add_parser("darknet2onnx", parents=[common], help="convert a Darknet YOLO (.cfg + .weights) to ONNX",
                           description="Converts a Darknet YOLO (.cfg + .weights) to ONNX for fastobstacle.Detector "

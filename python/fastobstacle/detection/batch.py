@@ -14,19 +14,21 @@ from fastobstacle._drawing import depth_to_jet
 from fastobstacle._report import json_line
 
 
-def detect_drone_frames(frames: Iterable[tuple[str, np.ndarray, np.ndarray, np.ndarray]], finder: Any,
-                        out: str | Path, *, camera: Any, T_cam_from_lidar: np.ndarray,
-                        draw_truth: bool = True) -> list[dict]:
+def detect_drone_frames(frames: Iterable[tuple], finder: Any, out: str | Path, *, camera: Any = None,
+                        T_cam_from_lidar: np.ndarray | None = None, draw_truth: bool = True) -> list[dict]:
     """Runs ``finder`` (a :class:`~fastobstacle.detection.drones.DroneFinder`) over ``(name, rgb, points,
-    ground-truth boxes)`` frames; writes ``<name>.png`` and ``detections.jsonl`` into ``out``. Returns the
-    per-frame records."""
+    ground-truth boxes)`` frames — or ``(name, rgb, points, boxes, camera, T_cam_from_lidar)`` where each frame
+    has its own calibration (KITTI) — and writes ``<name>.png`` and ``detections.jsonl`` into ``out``. ``points``
+    may be None for the RGB-only input. Returns the per-frame records."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     kind = finder.config.input
     records = []
     with (out / "detections.jsonl").open("w", encoding="utf-8") as fh:
-        for name, rgb, points, gt in frames:
-            dets = finder.detect(rgb, points=points, T_cam_from_lidar=T_cam_from_lidar, camera=camera)
+        for frame in frames:
+            name, rgb, points, gt = frame[:4]
+            cam, T = (frame[4], frame[5]) if len(frame) == 6 else (camera, T_cam_from_lidar)
+            dets = finder.detect(rgb, points=points, T_cam_from_lidar=T, camera=cam)
             picture = dets.plot(color="rgb")[..., ::-1].copy()  # drawn in RGB, written as BGR
             if draw_truth:
                 for b in gt:
