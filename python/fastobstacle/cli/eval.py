@@ -16,13 +16,15 @@ def cmd_depth(args: argparse.Namespace) -> int:
     from fastobstacle.eval.depth import baselines, evaluate, format_table, write_json
     from fastobstacle.io.depth_files import find_rgbd_pairs, read_rgbd_pair
 
-    if args.data is None and not args.middlebury:
-        args.parser.error("give --data DIR and/or --middlebury")
+    if args.data is None and not args.middlebury and args.real is None:
+        args.parser.error("give --data DIR, --middlebury and/or --real [DIR ...]")
     if args.model is None:
         model = DepthModel.default(threads=args.threads)
     else:
         size = (args.input_size[1], args.input_size[0]) if args.input_size else None   # WxH → (height, width)
         model = DepthModel.from_onnx(args.model, input_size=size, color=args.color, output=args.encoding, threads=args.threads)
+    if args.real is not None:
+        return _real_depth(args, model)
     sets: dict[str, tuple[list, int]] = {}
     if args.data is not None:
         pairs = find_rgbd_pairs(args.data)
@@ -46,6 +48,22 @@ def cmd_depth(args: argparse.Namespace) -> int:
         print(format_table(results, swapped_rel=args.swapped_rel))
     if args.json:
         write_json(args.json, report, model=model.source, align=args.align, min_depth=args.min_depth, max_depth=args.max_depth)
+        print(f"\nwrote {args.json}")
+    return 0
+
+
+def _real_depth(args: argparse.Namespace, model) -> int:
+    from fastobstacle._report import write_json
+    from fastobstacle.eval.real import evaluate_real, format_real
+    from fastobstacle.io.real import real_frames
+
+    frames = real_frames(args.real, middlebury=True)
+    res = evaluate_real(frames, model, stop_distance=args.stop_distance, min_depth=args.min_depth, max_depth=args.max_depth,
+                        camera_height=args.camera_height)
+    print(f"\n{len(frames)} real frame(s): {', '.join(f.name for f in frames)}; model {Path(model.source).name}\n")
+    print(format_real(res))
+    if args.json:
+        write_json(args.json, res)
         print(f"\nwrote {args.json}")
     return 0
 
@@ -128,6 +146,12 @@ def add_parsers(sub: argparse._SubParsersAction, common: argparse.ArgumentParser
                           "depth pairs, with SPEC §3's metrics beside the paper's Table 1.")
     ed.add_argument("--data", type=existing_dir, default=None, help="folder of rgb/depth PNG pairs (depth uint16 mm)")
     ed.add_argument("--middlebury", action="store_true", help="also the real Middlebury 2014 Motorcycle pair (scikit-image)")
+    ed.add_argument("--real", nargs="*", type=existing_dir, default=None, metavar="DIR",
+                    help="real-frame mode: Middlebury Motorcycle (scikit-image) and the TUM RGB-D frame of each DIR "
+                         "(TUM_color.png + TUM_depth.png, e.g. ../shared/data/real): per-frame and pooled Spearman and "
+                         "aligned metrics beside baselines, and each preset's verdict beside the measured one")
+    ed.add_argument("--stop-distance", type=positive_float, default=1.5,
+                    help="--real: the verdicts' stop distance, m (default: %(default)s)")
     ed.add_argument("--model", type=existing_file, default=None, help="ONNX depth model (default: the shipped one)")
     ed.add_argument("--encoding", default=None, choices=["metric", "densedepth", "inverse", "relative_inverse"],
                     help="output encoding of --model (default: the model's own contract, else metric)")

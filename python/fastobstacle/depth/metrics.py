@@ -121,6 +121,45 @@ def depth_metrics(pred: np.ndarray, gt: np.ndarray, **kwargs) -> dict[str, float
     return m.result()
 
 
+def _average_ranks(x: np.ndarray) -> np.ndarray:
+    """Ranks 1..n of ``x``, ties given their average rank (as Spearman's coefficient needs)."""
+    order = np.argsort(x, kind="stable")
+    sx = x[order]
+    # runs of equal values: each gets the mean of the ranks it spans
+    starts = np.flatnonzero(np.r_[True, sx[1:] != sx[:-1]])
+    ends = np.r_[starts[1:], sx.size]
+    mean_rank = (starts + ends + 1) / 2.0          # ranks are 1-based: (start+1 + end) / 2
+    ranks = np.empty(x.size, np.float64)
+    ranks[order] = np.repeat(mean_rank, ends - starts)
+    return ranks
+
+
+def spearman(pred: np.ndarray, gt: np.ndarray, valid: np.ndarray | None = None) -> float:
+    """Spearman's rank correlation of ``pred`` and ``gt`` over the ``valid`` pixels (default: both finite):
+    how well a depth map *orders* the scene, whatever its scale or any monotone distortion — the fair measure
+    for a relative model, and a hard one for a metric model that only gets the mean right. ``pred`` is resized
+    to ``gt``'s shape (bilinear) if they differ. NaN when fewer than 2 pixels, or either side is constant."""
+    pred = np.asarray(pred, np.float64)
+    gt = np.asarray(gt, np.float64)
+    if pred.ndim != 2 or gt.ndim != 2:
+        raise InvalidInputError(f"pred/gt: expected 2-D depth maps, got shapes {pred.shape} and {gt.shape}")
+    if pred.shape != gt.shape:
+        import cv2
+
+        pred = cv2.resize(pred, (gt.shape[1], gt.shape[0]), interpolation=cv2.INTER_LINEAR)
+    ok = np.isfinite(pred) & np.isfinite(gt)
+    if valid is not None:
+        ok &= np.asarray(valid, bool)
+    p, g = pred[ok], gt[ok]
+    if p.size < 2:
+        return float("nan")
+    rp, rg = _average_ranks(p), _average_ranks(g)
+    rp -= rp.mean()
+    rg -= rg.mean()
+    den = math.sqrt(float((rp * rp).sum()) * float((rg * rg).sum()))
+    return float((rp * rg).sum() / den) if den > 0 else float("nan")
+
+
 def constant_baseline(shape: tuple[int, int], depth: float) -> np.ndarray:
     """Every pixel at the same depth (use the training set's median)."""
     return np.full(shape, float(depth), np.float32)

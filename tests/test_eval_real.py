@@ -1,0 +1,142 @@
+"""Real-frame evaluation: Spearman against SciPy, the measured verdict on constructed depth, the TUM frame as
+its README describes it, and evaluate_real on a model that returns the measured depth (or a monotone map of it)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fastobstacle.depth.metrics import spearman
+from fastobstacle.errors import InvalidInputError
+from fastobstacle.eval.real import evaluate_real, format_real, true_verdict
+
+REAL = Path(__file__).resolve().parents[2] / "shared" / "data" / "real"
+needs_real = pytest.mark.skipif(not (REAL / "TUM_color.png").exists(), reason=f"no real data at {REAL}")
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_spearman_matches_scipy_with_ties_and_gaps(seed):
+    stats = pytest.importorskip("scipy.stats")
+    rng = np.random.default_rng(seed)
+    gt = rng.integers(0, 6, (24, 32)).astype(np.float64)          # many ties
+    pred = gt * 0.5 + rng.normal(0, 1.0, gt.shape)
+    pred[rng.random(gt.shape) < 0.1] = np.nan
+    valid = rng.random(gt.shape) < 0.8
+    ok = valid & np.isfinite(pred)
+    assert spearman(pred, gt, valid) == pytest.approx(stats.spearmanr(pred[ok], gt[ok]).statistic, abs=1e-12)
+
+
+def test_spearman_is_blind_to_monotone_maps_and_resizes():
+    gt = np.linspace(1, 9, 48 * 64).reshape(48, 64)
+    assert spearman(np.exp(gt), gt) == pytest.approx(1.0)
+    assert spearman(1 / gt, gt) == pytest.approx(-1.0)
+    assert math.isnan(spearman(np.full_like(gt, 2.0), gt))
+    assert spearman(gt[::2, ::2], gt) > 0.99       # a half-size prediction is resized to the ground truth
+    with pytest.raises(InvalidInputError, match="2-D"):
+        spearman(gt.ravel(), gt)
+
+
+def test_true_verdict_on_constructed_depth():
+    far = np.full((240, 320), 5.0, np.float32)
+    assert true_verdict(far, 1.5)[0] == "clear"
+    near = far.copy()
+    near[100:160, 120:200] = 1.0                      # a box inside the path ROI
+    v, share, measured = true_verdict(near, 1.5)
+    assert v == "obstacle" and share > 0.1 and measured == 1.0
+    holes = far.copy()
+    holes[:, :] = np.nan
+    assert true_verdict(holes, 1.5)[0] == "unclear"   # nothing measured is no evidence of a clear path
+    edge = far.copy()
+    edge[0:20, :] = 0.5                               # near, but above the ROI
+    assert true_verdict(edge, 1.5)[0] == "clear"
+
+
+@needs_real
+def test_tum_frame_reads_as_its_readme_says():
+    from fastobstacle.io.real import tum_frame
+
+    f = tum_frame(REAL)
+    assert f.rgb.shape == (480, 640, 3) and f.rgb.dtype == np.uint8 and f.depth.shape == (480, 640)
+    ok = np.isfinite(f.depth)
+    assert 0.78 < ok.mean() < 0.84                              # "81 % valid"
+    assert 1.4 < np.nanmin(f.depth) < 1.6 and 9.0 < np.nanmax(f.depth) < 9.5   # "1.5–9.3 m"
+
+
+def test_tum_frame_missing_is_named(tmp_path):
+    from fastobstacle.io.real import tum_frame
+
+    with pytest.raises(InvalidInputError, match="TUM_color.png"):
+        tum_frame(tmp_path)
+
+
+@dataclass
+class _Depth:
+    depth: np.ndarray
+
+
+class _Oracle:
+    """A 'model' that returns a monotone map of the frame's measured depth (the identity: perfect)."""
+
+    source = "oracle"
+
+    def __init__(self, frames, fn=lambda d: d):
+        self.by_id = {id(f.rgb): f.depth for f in frames}
+        self.fn = fn
+
+    def predict(self, rgb, color="rgb"):
+        d = self.by_id[id(rgb)]
+        return _Depth(self.fn(np.where(np.isfinite(d), d, 5.0)).astype(np.float32))
+
+
+def _frames():
+    from fastobstacle.io.real import RealFrame
+
+    rng = np.random.default_rng(1)
+    yy, xx = np.mgrid[0:240, 0:320]
+    room = (2.0 + 4.0 * yy / 240 + xx / 320).astype(np.float32)
+    box = room.copy()
+    box[90:170, 110:210] = 0.8
+    box[rng.random(box.shape) < 0.05] = np.nan
+    rgb = lambda: rng.integers(0, 255, (240, 320, 3), dtype=np.uint8)  # noqa: E731
+    return [RealFrame("room", rgb(), room, "synthetic", "test", "none", 82.6),
+            RealFrame("box", rgb(), box, "synthetic", "test", "none", 82.6)]
+
+
+def test_a_perfect_model_scores_perfectly_and_its_verdicts_are_right():
+    frames = _frames()
+    res = evaluate_real(frames, _Oracle(frames), presets=("path",))
+    for fr in res["frames"]:
+        m = fr["predictors"]["model"]
+        assert m["spearman"] == pytest.approx(1.0) and m["median"]["delta1"] == 1.0 and m["median"]["rel"] < 1e-6
+        c = fr["predictors"]["constant (measured median)"]
+        assert math.isnan(c["spearman"]) and c["median"]["delta1"] < 1.0
+    assert [v["truth"] for v in res["verdicts"]] == ["clear", "obstacle"]
+    assert res["verdict_summary"]["right"] == {"path": 2}
+    assert "**pooled**" in format_real(res)
+
+
+def test_a_monotone_map_keeps_the_order_but_not_the_metric_error():
+    frames = _frames()
+    res = evaluate_real(frames, _Oracle(frames, fn=lambda d: d ** 2), presets=("path",))
+    m = res["frames"][0]["predictors"]["model"]
+    assert m["spearman"] == pytest.approx(1.0)
+    assert m["median"]["delta1"] < 0.9 and m["median"]["rel"] > 0.05
+
+
+@needs_real
+def test_eval_depth_real_command(tmp_path, capsys):
+    import json
+
+    from fastobstacle.cli import main
+
+    assert main(["eval", "depth", "--real", str(REAL), "--json", str(tmp_path / "r.json"), "--threads", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "TUM RGB-D office" in out and "Middlebury 2014 Motorcycle" in out and "Spearman" in out
+    res = json.loads((tmp_path / "r.json").read_text())
+    assert len(res["frames"]) == 2 and {v["truth"] for v in res["verdicts"]} <= {"clear", "obstacle", "unclear"}
+    for fr in res["frames"]:
+        assert -1.0 <= fr["predictors"]["model"]["spearman"] <= 1.0
