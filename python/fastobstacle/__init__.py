@@ -62,6 +62,8 @@ _EXPORTS = {
     "InternalError": "fastobstacle.errors",
     "InvalidInputError": "fastobstacle.errors",
     "ModelNotFoundError": "fastobstacle.errors",
+    "ModelDownloadError": "fastobstacle.errors",
+    "ChecksumError": "fastobstacle.errors",
     "TelloLinkError": "fastobstacle.errors",
     # geometry
     "Pinhole": "fastobstacle.geometry.camera",

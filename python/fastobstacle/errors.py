@@ -20,6 +20,15 @@ class ModelNotFoundError(InvalidInputError, FileNotFoundError):
     ``FileNotFoundError``."""
 
 
+class ModelDownloadError(FastObstacleError, OSError):
+    """A published model (``DepthModel.from_pretrained``) could not be fetched; :class:`ChecksumError` when the
+    file came but is not the one its registry entry names (it is deleted, never loaded)."""
+
+
+class ChecksumError(ModelDownloadError):
+    """A downloaded or cached model file fails its SHA-256 check."""
+
+
 class TelloLinkError(FastObstacleError, RuntimeError):
     """The link could not do what was asked (not connected, djitellopy already initialised, …)."""
 
@@ -32,4 +41,5 @@ class TelloTimeout(TelloLinkError):
     """No reply came within the command's time-out."""
 
 
-__all__ = ["FastObstacleError", "InternalError", "InvalidInputError", "ModelNotFoundError", "TelloCommandError", "TelloLinkError", "TelloTimeout"]
+__all__ = ["ChecksumError", "FastObstacleError", "InternalError", "InvalidInputError", "ModelDownloadError",
+           "ModelNotFoundError", "TelloCommandError", "TelloLinkError", "TelloTimeout"]

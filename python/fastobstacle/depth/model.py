@@ -194,6 +194,21 @@ class DepthModel:
                    color=color, mean=tuple(mean), std=tuple(std), output=output, depth_scale=depth_scale, source=str(p))
 
     @classmethod
+    def from_pretrained(cls, name: str, *, threads: int | None = None, providers: list[str] | None = None,
+                        registry: dict | None = None, cache: str | Path | None = None, progress=None) -> DepthModel:
+        """A published model by name (:data:`fastobstacle.depth.pretrained.PRETRAINED`): downloaded once into the
+        cache, verified against its SHA-256, and loaded with the registry's preprocessing and encoding. Needs
+        internet access the first time; nothing in the default path calls it. A relative model
+        (``output="relative_inverse"``) is made metric by the drone's motion:
+        :class:`fastobstacle.obstacles.metric_scale.MotionScaledDepth`."""
+        from fastobstacle.depth.pretrained import fetch, spec_of
+
+        spec = spec_of(name, registry)
+        path = fetch(name, registry=registry, folder=cache, progress=progress)
+        return cls.from_onnx(path, input_size=spec.input_size, color=spec.color, mean=spec.mean, std=spec.std,
+                             output=spec.output, threads=threads, providers=providers)  # type: ignore[arg-type]
+
+    @classmethod
     def default(cls, *, threads: int | None = 2, providers: list[str] | None = None) -> DepthModel:
         """The depth model shipped in the package (trained by ``fastobstacle.train.depth``; see MODEL_CARD);
         its preprocessing and encoding are the contract recorded in the file."""
