@@ -99,3 +99,64 @@ def link_perception(detector: MonocularDetector, link: StateLink, *, motion_cue:
 
     parallax = MotionParallax(ParallaxConfig(stop_distance=stop_distance), camera=camera)
     return fused_perception(detector, parallax, lambda: forward_speed(link))
+
+
+@dataclass(frozen=True)
+class ScaledDetail:
+    """What :func:`motion_scaled_perception` saw in one frame: the relative model's depth made metric (None
+    until the motion cue has fixed the scale), Algorithm 1 on it (None then too) and the motion cue."""
+
+    metric_depth: np.ndarray | None
+    algorithm1: object | None
+    parallax: ParallaxResult
+    timings: dict[str, float]
+
+    @property
+    def obstacle(self) -> bool:
+        a1 = self.algorithm1
+        return bool(self.parallax.obstacle or (a1 is not None and a1.obstacle))   # type: ignore[attr-defined]
+
+    @property
+    def score(self) -> float:
+        return 0.0 if self.algorithm1 is None else float(self.algorithm1.roi_fraction)   # type: ignore[attr-defined]
+
+    @property
+    def timings_ms(self) -> dict[str, float]:
+        return dict(self.timings)
+
+
+def motion_scaled_perception(model, config, parallax: MotionParallax, speed: Callable[[], float], *,
+                             scaler=None, depth_size: tuple[int, int] = (240, 320)) -> Perceive:
+    """``perceive(frame)`` for a *relative* depth model (``output="relative_inverse"``, e.g.
+    ``DepthModel.from_pretrained("depth-anything-v2-small")``): the motion cue's metric points fix the model's
+    scale and shift (:class:`~fastobstacle.obstacles.metric_scale.MotionScaledDepth`), then Algorithm 1 with the
+    metric ``config`` (a metric preset: ``obstacle_config("path", ...)``) runs on the metric depth; an obstacle
+    when it or the cue sees one. Until the first fit (and after ``hold_s`` without one) only the cue decides."""
+    import time
+
+    import cv2
+
+    from fastobstacle.obstacles.algorithm1 import ObstacleDetector
+    from fastobstacle.obstacles.metric_scale import MotionScaledDepth
+
+    scaler = MotionScaledDepth() if scaler is None else scaler
+    detector = ObstacleDetector(config)
+    h, w = depth_size
+
+    def perceive(frame: Stamped) -> Perception:
+        t0 = time.perf_counter()
+        p = parallax.update(frame.frame, speed_mps=speed(), t=frame.t_capture)
+        t1 = time.perf_counter()
+        rel = model.predict(frame.frame, color="rgb").depth
+        t2 = time.perf_counter()
+        shape = parallax.camera.shape if parallax.camera is not None else frame.frame.shape[:2]
+        metric = scaler.update(rel, p.pixels, p.points[:, 2], image_shape=shape, t=frame.t_capture)
+        a1 = None
+        if metric is not None:
+            d = metric if metric.shape == (h, w) else cv2.resize(metric, (w, h), interpolation=cv2.INTER_LINEAR)
+            a1 = detector.detect(d)
+        t3 = time.perf_counter()
+        ms = {"parallax": (t1 - t0) * 1e3, "model": (t2 - t1) * 1e3, "scale_and_algorithm1": (t3 - t2) * 1e3,
+              "total": (t3 - t0) * 1e3}
+        return Perception.of(ScaledDetail(metric, a1, p, ms))
+    return perceive
