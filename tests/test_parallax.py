@@ -13,6 +13,7 @@ import cv2
 import numpy as np
 import pytest
 
+from fastobstacle.errors import InvalidInputError
 from fastobstacle.geometry.camera import Pinhole
 from fastobstacle.obstacles.parallax import MotionParallax, ParallaxConfig, parallax_points
 
@@ -270,3 +271,47 @@ def test_plot_marks_points_in_the_path():
     for u, v in uv:
         far[max(v - 5, 0):v + 6, max(u - 5, 0):u + 6] = False
     assert not changed[:220][far[:220]].any()
+
+
+def test_the_tello_resolution_gives_the_verdicts_of_the_working_one():
+    """The same flights rendered at 320 × 240 and at the Tello's 960 × 720: the cue shrinks the big frames to its
+    working width (320) with the pinhole, so its verdicts agree frame by frame. Measured on the five
+    collision-course static/wall flights of plan seed 11 (10 fps): 91–100 % of frames agree, first detections
+    within 4 frames (0.4 s); stated: ≥ 85 % per flight and ≥ 95 % over all."""
+    pytest.importorskip("mujoco")
+    from fastobstacle import sim
+    from fastobstacle.eval.flights import _forward_speed, flight_plan
+
+    plan = [p for p in flight_plan(seed=11) if p[0] in ("static", "walls_windows")
+            and sim.make_flight(p[0], p[2]).intended_collision][1:4]
+    agree = total = 0
+    fired = 0
+    for category, _, fseed in plan:
+        flight = sim.make_flight(category, fseed)
+        verdicts = {}
+        for w, h in ((320, 240), (960, 720)):
+            cue = MotionParallax(ParallaxConfig())
+            out = []
+            for t, frame, _ in sim.fly(flight, sim.CameraConfig(w, h), fps=10):
+                r = cue.update(frame.rgb, speed_mps=_forward_speed(flight.trajectory, t), t=t)
+                if w == 960 and len(r.pixels):
+                    assert r.pixels[:, 0].max() > 320 or r.pixels[:, 1].max() > 240   # pixels of the input frame
+                out.append(r.obstacle)
+            verdicts[w] = np.array(out)
+        same = verdicts[320] == verdicts[960]
+        assert same.mean() >= 0.85, (category, same.mean())
+        agree += int(same.sum())
+        total += same.size
+        fired += int(verdicts[960].any())
+    assert agree / total >= 0.95 and fired >= 2
+
+
+def test_working_width_zero_tracks_at_full_size_and_is_checked():
+    with pytest.raises(InvalidInputError, match="working_width"):
+        ParallaxConfig(working_width=-1)
+    cue = MotionParallax(ParallaxConfig(working_width=0))
+    img = texture()
+    big = cv2.resize(img, (img.shape[1] * 2, img.shape[0] * 2))
+    cue.update(big, speed_mps=0.5, t=0.0)
+    r = cue.update(big, speed_mps=0.5, t=0.5)
+    assert r.baseline_m > 0

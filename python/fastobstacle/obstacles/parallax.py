@@ -102,6 +102,11 @@ class ParallaxConfig:
     #: fills the corridor or spans its height, so its points spread around the FOE (the table of the closed
     #: loop: 0.2–0.96 in all but two of its frames).
     max_coherence: float = 0.97
+    #: Pixels: frames wider than this are shrunk to this width (aspect kept, INTER_AREA) before tracking, and
+    #: the camera with them. Every pixel threshold above was tuned at 320 × 240, so the cue judges a 960 × 720
+    #: Tello frame the way it judges a 320 × 240 one (and 9× faster than at full size); results come back in
+    #: the input frame's pixels. 0 tracks at the frames' own size.
+    working_width: int = 320
 
     def __post_init__(self) -> None:
         for name in ("stop_distance", "corridor_half_width", "corridor_half_height", "baseline_m", "min_baseline_m",
@@ -110,7 +115,7 @@ class ParallaxConfig:
                      "tangential_px"):
             check_number(getattr(self, name), name, min=0, min_open=True)
         check_number(self.tangential_ratio, "tangential_ratio", min=0)
-        for name, lo in (("min_points", 1), ("max_corners", 1), ("window_px", 3), ("pyramid_levels", 0)):
+        for name, lo in (("min_points", 1), ("max_corners", 1), ("window_px", 3), ("pyramid_levels", 0), ("working_width", 0)):
             v = as_int(getattr(self, name), name)
             if v < lo:
                 raise InvalidInputError(f"{name}: must be an integer ≥ {lo}, got {v}")
@@ -285,6 +290,25 @@ def parallax_points(previous: np.ndarray, current: np.ndarray, baseline_m: float
                                                               "total": (t2 - t0) * 1e3})
 
 
+def _to_working(gray: np.ndarray, camera: Pinhole, width: int) -> tuple[np.ndarray, Pinhole, float]:
+    """``gray`` and ``camera`` shrunk to ``width`` pixels wide (if wider), and the scale applied. Pixel
+    coordinates follow OpenCV's resize: ``u' = (u + 0.5) · s − 0.5``."""
+    h, w = gray.shape
+    if not width or w <= width:
+        return gray, camera, 1.0
+    s = width / w
+    size = (int(width), max(1, int(round(h * s))))
+    small = cv2.resize(gray, size, interpolation=cv2.INTER_AREA)
+    cam = Pinhole(camera.fx * s, camera.fy * s, (camera.cx + 0.5) * s - 0.5, (camera.cy + 0.5) * s - 0.5, size[0], size[1])
+    return small, cam, s
+
+
+def _in_input_pixels(r: ParallaxResult, scale: float) -> ParallaxResult:
+    if scale == 1.0 or len(r.pixels) == 0:
+        return r
+    return replace(r, pixels=(np.asarray(r.pixels, np.float64) + 0.5) / scale - 0.5)
+
+
 class MotionParallax:
     """The cue over a video stream: keeps the last ``history_s`` seconds of frames with their time and forward
     speed, and compares each new frame with the newest one at least ``config.baseline_m`` of travel back
@@ -308,6 +332,7 @@ class MotionParallax:
         self._speed = 0.0
         self._last_verdict = False
         self._clear_from: float | None = None   # travel at the first clear measurement after an obstacle
+        self._input_shape: tuple[int, ...] = ()  # the frames' own size (the history holds them at working size)
 
     def reset(self) -> None:
         """Forget the stream (a new flight, a new scene)."""
@@ -321,13 +346,15 @@ class MotionParallax:
         v = check_number(speed_mps, "speed_mps")
         now = time.monotonic() if t is None else check_number(t, "t")
         gray = _gray(frame, "frame")
-        if self._frames and gray.shape != self._frames[-1][1].shape:
-            log.info("parallax: frame size changed %s -> %s, history cleared", self._frames[-1][1].shape, gray.shape)
+        if self._frames and gray.shape != self._input_shape:
+            log.info("parallax: frame size changed %s -> %s, history cleared", self._input_shape, gray.shape)
             self._frames.clear()
+        self._input_shape = gray.shape
         if self._frames and now <= self._frames[-1][0]:
             raise InvalidInputError(f"t: must increase from frame to frame, got {now} after {self._frames[-1][0]}")
         if self.camera is None or self.camera.shape != gray.shape:
             self.camera = Pinhole.from_fov(TELLO_HFOV_DEG, gray.shape[1], gray.shape[0])
+        gray, camera, scale = _to_working(gray, self.camera, self.config.working_width)
         # Trapezoidal travel since the previous frame (the state's speed and the video are not in lockstep).
         travel = 0.0 if not self._frames else self._frames[-1][2] + 0.5 * (v + self._speed) * (now - self._frames[-1][0])
         self._speed = v
@@ -337,7 +364,7 @@ class MotionParallax:
         for i in range(len(self._frames) - 2, -1, -1):
             d = travel - self._frames[i][2]
             if abs(d) >= self.config.baseline_m:
-                r = parallax_points(self._frames[i][1], gray, d, self.camera, self.config)
+                r = _in_input_pixels(parallax_points(self._frames[i][1], gray, d, camera, self.config), scale)
                 if r.held:   # turned too much to measure
                     return replace(r, obstacle=self._last_verdict)
                 if r.measured_obstacle:
