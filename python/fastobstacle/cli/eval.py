@@ -7,7 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from fastobstacle.cli._args import existing_dir, existing_file, fraction, parse_size, positive_float, positive_int
+from fastobstacle.cli._args import (add_runner_args, existing_dir, existing_file, fraction, parse_size, positive_float,
+                                    positive_int)
 from fastobstacle.errors import InvalidInputError
 
 
@@ -87,19 +88,59 @@ def cmd_detect(args: argparse.Namespace) -> int:
 def cmd_flights(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from fastobstacle._report import write_json
+    from fastobstacle.cli._args import runner_from_args
     from fastobstacle.eval import flights as ef
 
+    runner = runner_from_args(args)
     counts = dict(ef.COUNTS)
     if args.per_category is not None:
         counts = {c: args.per_category for c in counts}
+    if args.sweep is not None:
+        return _cmd_sweep(args, runner, counts)
+    for name in ("seeds", "select_seeds", "report_seeds", "source"):
+        if getattr(args, name) is not None:
+            raise InvalidInputError(f"--{name.replace('_', '-')}: only with --sweep")
     plan = ef.flight_plan(counts, seed=args.seed, limit=args.limit)
     modes = tuple(args.modes) if args.modes else ef.DEFAULT_MODES
     with tqdm(total=len(plan), desc="eval flights", unit="flight") as bar:
         res = ef.evaluate_flights(plan, modes=modes, fps=args.fps, width=args.size[0], height=args.size[1],
-                                  threads=args.threads, progress=bar.update)
+                                  threads=args.threads, runner=runner, progress=bar.update, json_path=args.json,
+                                  restart=args.restart)
     print(ef.format_tables(res))
-    print(f"{res['flights']} flights, {res['frames']} frames, {res['timing_s']['wall']} s ({res['timing_s']['per_frame_ms']} ms per frame)")
+    t = res["timing_s"]
+    print(f"{res['flights']} flights, {res['frames']} frames, {t['wall']} s on {runner.describe()}"
+          + (f" ({t['per_frame_ms']} ms per frame)" if t["timed_flights"] == res["flights"] else
+             f" for the {t['timed_flights']} flights not already in {args.json}"))
+    if args.json:
+        print(f"wrote {args.json}")
+    return 0
+
+
+def _cmd_sweep(args: argparse.Namespace, runner, counts: dict[str, int]) -> int:
+    from tqdm import tqdm
+
+    from fastobstacle._report import write_json
+    from fastobstacle.eval import sweep as es
+
+    if args.modes:
+        raise InvalidInputError("--modes: a sweep runs one mode, --source with the swept (or default) preset")
+    grid = es.Sweep.parse(args.sweep)
+    select = es.parse_seeds(args.select_seeds) if args.select_seeds is not None else None
+    report = es.parse_seeds(args.report_seeds) if args.report_seeds is not None else None
+    if args.seeds is not None:
+        seeds = es.parse_seeds(args.seeds)
+    elif select is not None and report is not None:
+        seeds = select + report
+    else:
+        seeds = (args.seed,)
+    plan = es.plan_sweep(grid, seeds, source=args.source or es.DEFAULT_SOURCE, counts=counts, limit=args.limit,
+                         fps=args.fps, width=args.size[0], height=args.size[1], threads=args.threads,
+                         select_seeds=select, report_seeds=report)
+    with tqdm(total=plan.n_items, desc="eval flights --sweep", unit="flight") as bar:
+        res = es.run_sweep(plan, runner=runner, on_result=lambda i, r: bar.update(1))
+    print(es.format_sweep(res))
+    print(f"{res['items']} flights over {len(res['cells'])} cells × {len(seeds)} seeds, {res['timing_s']['wall']} s "
+          f"on {runner.describe()}")
     if args.json:
         write_json(args.json, res)
         print(f"wrote {args.json}")
@@ -116,7 +157,8 @@ def flight_modes() -> list[str]:
 
 def add_parsers(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
     from fastobstacle.detection.drones import INPUTS
-    from fastobstacle.eval.flights import DEFAULT_MODES, SOURCES
+    from fastobstacle.eval.flights import DEFAULT_MODES, OVERRIDABLE, SOURCES
+    from fastobstacle.eval.sweep import DEFAULT_SOURCE
     from fastobstacle.obstacles.config import PRESETS
 
     ev = sub.add_parser("eval", parents=[common], help="benchmarks: depth model, drone detection, SPEC §8's flights",
@@ -183,6 +225,32 @@ def add_parsers(sub: argparse._SubParsersAction, common: argparse.ArgumentParser
     efl.add_argument("--size", type=parse_size, metavar="WxH", default=(320, 240),
                      help="rendered image width x height (default: 320x240; depth is resized to 320x240 for Algorithm 1)")
     efl.add_argument("--seed", type=int, default=0, help="seed of the flight plan, as `sim flights --seed` (default: %(default)s)")
-    efl.add_argument("--threads", type=positive_int, default=2, help="onnxruntime threads of the depth model (default: %(default)s)")
-    efl.add_argument("--json", type=Path, default=None, help="write the results (tables and every verdict) as JSON")
+    efl.add_argument("--threads", type=positive_int, default=None,
+                     help="onnxruntime threads of the depth model in each process: per worker with --workers or --ray "
+                          "(default: 2 in this process, 1 per worker)")
+    efl.add_argument("--json", type=Path, default=None,
+                     help="write the results (tables and every verdict) as JSON; without --sweep it is rewritten after "
+                          "every flight (\"complete\": false until the last), and a run with the same arguments and "
+                          "this --json resumes it, skipping the flights it holds")
+    efl.add_argument("--restart", action="store_true",
+                     help="with --json: start afresh and overwrite it instead of resuming it (a report of a run with "
+                          "other arguments is otherwise refused)")
+    sw = efl.add_argument_group("sweeps (a grid of configurations × seed streams, all flights at once on the runner)")
+    sw.add_argument("--sweep", nargs="+", default=None, metavar="FIELD=V1,V2",
+                    help=f"grid of FIELD=V1,V2,...: preset ({', '.join(PRESETS)}), stop_distance, corridor (m), or an "
+                         f"Algorithm 1 field ({', '.join(OVERRIDABLE)}); e.g. --sweep preset=path,center "
+                         f"stop_distance=1.0,1.5,2.0")
+    sw.add_argument("--seeds", default=None, metavar="SEEDS",
+                    help="with --sweep: flight plan seeds, e.g. 0..4 (= 0,1,2,3,4) or 0,3,7 (default: --seed alone, "
+                         "which is refused: the best cell is chosen on seeds it is not reported on)")
+    sw.add_argument("--select-seeds", default=None, metavar="SEEDS",
+                    help="with --sweep: the seeds the best cell is chosen on (default: the first half of --seeds, "
+                         "at least one)")
+    sw.add_argument("--report-seeds", default=None, metavar="SEEDS",
+                    help="with --sweep: the seeds the chosen cell is reported on (default: the --seeds not in "
+                         "--select-seeds); must not overlap them")
+    sw.add_argument("--source", choices=SOURCES, default=None,
+                    help=f"with --sweep: the depth source of the one mode swept, SOURCE-PRESET (default: "
+                         f"{DEFAULT_SOURCE})")
+    add_runner_args(efl)
     efl.set_defaults(func=cmd_flights)

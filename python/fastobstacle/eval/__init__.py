@@ -34,6 +34,12 @@ _EXPORTS = {
     "evaluate_flights": ".flights",
     "confusion": ".flights",
     "format_tables": ".flights",
+    "FlightSpec": ".flights",
+    "run_flight": ".flights",
+    "sweep": ".sweep",
+    "Sweep": ".sweep",
+    "plan_sweep": ".sweep",
+    "run_sweep": ".sweep",
 }
 
 __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)

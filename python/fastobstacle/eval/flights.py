@@ -21,21 +21,25 @@ for the algorithm, not a result of the model).
 
 from __future__ import annotations
 
+import functools
+import json
 import logging
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
 from fastobstacle._core import InvalidInputError
-from fastobstacle._report import format_table
+from fastobstacle._report import format_table, to_json
 from fastobstacle._validate import check_int, check_number
-from fastobstacle.obstacles.config import obstacle_config
+from fastobstacle.obstacles.config import ObstacleConfig, obstacle_config
 from fastobstacle.obstacles.algorithm1 import ObstacleDetector
 from fastobstacle.obstacles.parallax import MotionParallax, ParallaxConfig
 from fastobstacle.obstacles.debounce import debounce_events
+from fastobstacle.parallel import Runner, atomic_write_text, run_items
 
 log = logging.getLogger(__name__)
 
@@ -111,80 +115,251 @@ def flight_plan(counts: dict[str, int] | None = None, *, seed: int = 0, limit: i
     return plan
 
 
-def evaluate_flights(plan: list[tuple[str, int, int]], *, modes: tuple[str, ...] = DEFAULT_MODES, fps: float = 10.0,
-                     width: int = 320, height: int = 240, corridor_distance: float = 1.5, stop_distance: float = 1.5,
-                     threads: int = 2, progress: Callable[[int], object] | None = None) -> dict:
-    """Runs every mode over every flight of ``plan``; returns per-flight verdicts, confusion tables and timings."""
-    from fastobstacle import sim
-    from fastobstacle.depth.model import DepthModel
+#: The numeric :class:`~fastobstacle.obstacles.config.ObstacleConfig` fields a run (or a sweep) may override
+#: on top of its preset (``obstacle_config(preset, stop_distance=...)``, then these).
+OVERRIDABLE = ("eps", "min_samples", "cluster_fraction", "max_mean_depth", "pixel_max_depth", "roi_threshold")
 
+
+@dataclass(frozen=True)
+class FlightSpec:
+    """One item of the benchmark: a flight of the plan and everything needed to judge it, in plain values, so
+    it pickles to a worker process or a Ray task (:func:`run_flight`)."""
+
+    category: str
+    index: int
+    seed: int
+    modes: tuple[str, ...]
+    fps: float = 10.0
+    width: int = 320
+    height: int = 240
+    corridor_distance: float = 1.5
+    stop_distance: float = 1.5
+    threads: int = 2
+    #: ``(field, value)`` pairs of :data:`OVERRIDABLE`, applied to every mode's preset.
+    overrides: tuple[tuple[str, float], ...] = ()
+
+    @property
+    def key(self) -> tuple[str, int, int]:
+        return (self.category, self.index, self.seed)
+
+
+def flight_config(preset: str, *, stop_distance: float = 1.5, overrides: dict | tuple = ()) -> ObstacleConfig:
+    """The Algorithm 1 parameters of ``preset`` at ``stop_distance`` with ``overrides`` (fields of
+    :data:`OVERRIDABLE`) replaced."""
+    config = obstacle_config(preset, stop_distance=stop_distance)
+    extra = dict(overrides)
+    unknown = sorted(set(extra) - set(OVERRIDABLE))
+    if unknown:
+        raise InvalidInputError(f"overrides: {', '.join(unknown)} cannot be overridden; fields: {', '.join(OVERRIDABLE)}")
+    return replace(config, **extra) if extra else config
+
+
+def _source_of(mode: str) -> tuple[str, str]:
+    """A mode's depth source for Algorithm 1 and its preset: ``model-path`` and ``model+motion-path`` share
+    the model's."""
+    src, _, preset = mode.partition("-")
+    return ("oracle" if src == "oracle" else "model", preset)
+
+
+def check_modes(modes: tuple[str, ...]) -> None:
     for m in modes:
         src, _, preset = m.partition("-")
         if src not in SOURCES:
             raise InvalidInputError(f"modes: {m!r} must start with 'model-', 'model+motion-' or 'oracle-'")
         obstacle_config(preset)   # names the preset if it is wrong
-    check_number(fps, "fps", min=0, min_open=True)
-    camera = sim.CameraConfig(width, height)
-    model = DepthModel.default(threads=threads) if any(m.startswith("model") for m in modes) else None
-    motion = any(m.startswith("model+motion-") for m in modes)
-    # Algorithm 1 once per (depth source, preset): ``model-path`` and ``model+motion-path`` share the model's.
-    def source_of(mode: str) -> tuple[str, str]:
-        src, _, preset = mode.partition("-")
-        return ("oracle" if src == "oracle" else "model", preset)
 
-    dets = {key: ObstacleDetector(obstacle_config(key[1], stop_distance=stop_distance)) for key in {source_of(m) for m in modes}}
-    verdicts: list[FlightVerdict] = []
+
+@functools.lru_cache(maxsize=4)
+def _depth_model(threads: int):
+    """The shipped depth model, loaded once per process (and thread count), not per flight."""
+    from fastobstacle.depth.model import DepthModel
+
+    return DepthModel.default(threads=threads)
+
+
+@functools.lru_cache(maxsize=64)
+def _detectors(keys: tuple[tuple[str, str], ...], stop_distance: float,
+               overrides: tuple[tuple[str, float], ...]) -> dict[tuple[str, str], ObstacleDetector]:
+    """Algorithm 1 once per (depth source, preset), per process. Its detection keeps no state between frames."""
+    return {key: ObstacleDetector(flight_config(key[1], stop_distance=stop_distance, overrides=overrides)) for key in keys}
+
+
+def run_flight(spec: FlightSpec) -> dict:
+    """Renders one flight and judges it in every mode of ``spec``: ``{"key": (category, index, seed),
+    "verdicts": [FlightVerdict per mode], "frames": n, "timing_s": {stage: seconds}}``. Module-level and fed
+    plain values, so it runs in this process, a worker process or a Ray task alike; the depth model and the
+    detectors are loaded once per process."""
+    from fastobstacle import sim
+
+    modes = spec.modes
+    camera = sim.CameraConfig(spec.width, spec.height)
+    model = _depth_model(spec.threads) if any(m.startswith("model") for m in modes) else None
+    motion = any(m.startswith("model+motion-") for m in modes)
+    dets = _detectors(tuple(sorted({_source_of(m) for m in modes})), spec.stop_distance, spec.overrides)
     t_render = t_model = t_alg = t_motion = 0.0
-    n_frames = 0
-    t0 = time.perf_counter()
-    for category, index, fseed in plan:
-        flight = sim.make_flight(category, fseed, clearance=corridor_distance)
-        parallax = MotionParallax(ParallaxConfig(stop_distance=stop_distance), camera=camera.pinhole()) if motion else None
-        times, gt = [], []
-        raw: dict[str, list[bool]] = {m: [] for m in modes}
-        a = time.perf_counter()
-        for t, frame, label in sim.fly(flight, camera, fps=fps, corridor_distance=corridor_distance):
-            b = time.perf_counter()
-            t_render += b - a
-            times.append(t)
-            gt.append(label.obstacle)
-            depth_model = None
-            if model is not None:
-                d = model.predict(frame.rgb, color="rgb").depth
-                depth_model = d if d.shape == (240, 320) else _resize(d)
-            c = time.perf_counter()
-            t_model += c - b
-            moving = parallax.update(frame.rgb, speed_mps=_forward_speed(flight.trajectory, t), t=t).obstacle if parallax else False
-            c2 = time.perf_counter()
-            t_motion += c2 - c
-            depth_true = np.where(np.isfinite(frame.depth), frame.depth, 60.0).astype(np.float32)
-            if depth_true.shape != (240, 320):
-                depth_true = _resize(depth_true)
-            hits = {}
-            for key, det in dets.items():
-                depth = depth_true if key[0] == "oracle" else depth_model
-                assert depth is not None, key   # model modes are only planned when a model is loaded
-                hits[key] = det.detect(depth).obstacle
-            for m in modes:
-                raw[m].append(hits[source_of(m)] or (moving and m.startswith("model+motion-")))
-            a = time.perf_counter()
-            t_alg += a - c2
-            n_frames += 1
-        tt, gg = np.asarray(times), np.asarray(gt, bool)
+    flight = sim.make_flight(spec.category, spec.seed, clearance=spec.corridor_distance)
+    parallax = MotionParallax(ParallaxConfig(stop_distance=spec.stop_distance), camera=camera.pinhole()) if motion else None
+    times, gt = [], []
+    raw: dict[str, list[bool]] = {m: [] for m in modes}
+    a = time.perf_counter()
+    for t, frame, label in sim.fly(flight, camera, fps=spec.fps, corridor_distance=spec.corridor_distance):
+        b = time.perf_counter()
+        t_render += b - a
+        times.append(t)
+        gt.append(label.obstacle)
+        depth_model = None
+        if model is not None:
+            d = model.predict(frame.rgb, color="rgb").depth
+            depth_model = d if d.shape == (240, 320) else _resize(d)
+        c = time.perf_counter()
+        t_model += c - b
+        moving = parallax.update(frame.rgb, speed_mps=_forward_speed(flight.trajectory, t), t=t).obstacle if parallax else False
+        c2 = time.perf_counter()
+        t_motion += c2 - c
+        depth_true = np.where(np.isfinite(frame.depth), frame.depth, 60.0).astype(np.float32)
+        if depth_true.shape != (240, 320):
+            depth_true = _resize(depth_true)
+        hits = {}
+        for key, det in dets.items():
+            depth = depth_true if key[0] == "oracle" else depth_model
+            assert depth is not None, key   # model modes are only planned when a model is loaded
+            hits[key] = det.detect(depth).obstacle
         for m in modes:
-            v, missed, false, ng, nd = verdict(tt, gg, np.asarray(raw[m], bool))
-            verdicts.append(FlightVerdict(category, index, fseed, m, len(tt), bool(gg.any()), v, missed, false, ng, nd))
+            raw[m].append(hits[_source_of(m)] or (moving and m.startswith("model+motion-")))
+        a = time.perf_counter()
+        t_alg += a - c2
+    tt, gg = np.asarray(times), np.asarray(gt, bool)
+    verdicts = []
+    for m in modes:
+        v, missed, false, ng, nd = verdict(tt, gg, np.asarray(raw[m], bool))
+        verdicts.append(FlightVerdict(spec.category, spec.index, spec.seed, m, len(tt), bool(gg.any()), v, missed, false, ng, nd))
+    return {"key": spec.key, "verdicts": verdicts, "frames": len(tt),
+            "timing_s": {"render_and_labels": t_render, "depth_model": t_model, "algorithm1_all_modes": t_alg,
+                         "motion_cue": t_motion}}
+
+
+def default_threads(runner: Runner | None) -> int:
+    """onnxruntime threads per process: 2 in this process, 1 per worker (they share the cores)."""
+    return 2 if runner is None or runner.kind == "serial" else 1
+
+
+def evaluate_flights(plan: list[tuple[str, int, int]], *, modes: tuple[str, ...] = DEFAULT_MODES, fps: float = 10.0,
+                     width: int = 320, height: int = 240, corridor_distance: float = 1.5, stop_distance: float = 1.5,
+                     threads: int | None = None, overrides: dict | None = None, runner: Runner | None = None,
+                     on_flight: Callable[[dict], object] | None = None, progress: Callable[[int], object] | None = None,
+                     json_path: str | Path | None = None, restart: bool = False) -> dict:
+    """Runs every mode over every flight of ``plan``; returns per-flight verdicts, confusion tables and timings.
+
+    Each flight is an item of :func:`fastobstacle.parallel.run_items` (:func:`run_flight`), run where ``runner``
+    says; the result is assembled in plan order, so everything but ``timing_s`` is the same whatever the runner
+    (``timing_s["wall"]`` is this process's; the stage times are summed over the flights run). ``threads``:
+    onnxruntime threads of the depth model *per process* (default :func:`default_threads`). ``overrides``:
+    ObstacleConfig fields (:data:`OVERRIDABLE`) set on top of every preset. ``on_flight(result)`` and
+    ``progress(1)`` are called here as each flight finishes, wherever it ran.
+
+    ``json_path``: the report is written there (atomically) after every finished flight, with
+    ``"complete": false`` until the last, and the run's ``"arguments"``. A run with the same arguments and a
+    JSON left by an interrupted one skips the flights it holds (by category, index and seed) and ends with the
+    same report (timings aside: they cover the flights run this time, ``timing_s["timed_flights"]``). A JSON
+    with other arguments is refused (:class:`~fastobstacle.errors.InvalidInputError`) unless ``restart``, which
+    starts afresh and overwrites it."""
+    modes = tuple(modes)
+    check_modes(modes)
+    check_number(fps, "fps", min=0, min_open=True)
+    extra = tuple(sorted(dict(overrides or {}).items()))
+    for preset in {_source_of(m)[1] for m in modes}:
+        flight_config(preset, stop_distance=stop_distance, overrides=extra)   # names a bad override or value
+    if threads is None:
+        threads = default_threads(runner)
+    check_int(threads, "threads", min=1)
+    plan = [(str(c), int(i), int(s)) for c, i, s in plan]
+    arguments = {"plan": [list(k) for k in plan], "modes": list(modes), "fps": fps, "camera": [width, height],
+                 "corridor_distance_m": corridor_distance, "stop_distance_m": stop_distance, "overrides": dict(extra)}
+    done: dict[tuple[str, int, int], list[FlightVerdict]] = {}
+    if json_path is not None and not restart:
+        before = _resume(Path(json_path), arguments, modes)
+        done = {k: before[k] for k in plan if k in before}
+    if done and progress:
+        progress(len(done))
+    todo = [k for k in plan if k not in done]
+    specs = [FlightSpec(c, i, s, modes, fps, width, height, corridor_distance, stop_distance, threads, extra) for c, i, s in todo]
+    timing = dict.fromkeys(("render_and_labels", "depth_model", "algorithm1_all_modes", "motion_cue"), 0.0)
+    n_timed = [0, 0]   # flights and frames run this time
+    t0 = time.perf_counter()
+
+    def report(complete: bool) -> dict:
+        by_key = {k: done[k] for k in plan if k in done}
+        verdicts = [v for vs in by_key.values() for v in vs]
+        frames = sum(vs[0].frames for vs in by_key.values())
+        wall = time.perf_counter() - t0
+        return {"flights": len(by_key), "frames": frames, "fps": fps, "camera": [width, height],
+                "corridor_distance_m": corridor_distance, "stop_distance_m": stop_distance, "modes": list(modes),
+                "overrides": dict(extra),
+                "tables": {m: confusion([v for v in verdicts if v.mode == m]) for m in modes},
+                "paper": PAPER,
+                "timing_s": {"wall": round(wall, 1), **{k: round(v, 1) for k, v in timing.items()},
+                             "per_frame_ms": round(1e3 * wall / max(n_timed[1], 1), 2), "timed_flights": n_timed[0],
+                             "threads_per_process": threads},
+                "verdicts": [v.__dict__ for v in verdicts], "complete": complete, "arguments": arguments}
+
+    def finished(_: int, result: dict) -> None:
+        c, i, s = result["key"]
+        done[(c, i, s)] = list(result["verdicts"])
+        for k, v in result["timing_s"].items():
+            timing[k] += v
+        n_timed[0] += 1
+        n_timed[1] += result["frames"]
+        if json_path is not None:
+            _write_report(json_path, report(complete=False))
+        if on_flight:
+            on_flight(result)
         if progress:
             progress(1)
-    wall = time.perf_counter() - t0
-    return {"flights": len(plan), "frames": n_frames, "fps": fps, "camera": [width, height],
-            "corridor_distance_m": corridor_distance, "stop_distance_m": stop_distance, "modes": list(modes),
-            "tables": {m: confusion([v for v in verdicts if v.mode == m]) for m in modes},
-            "paper": PAPER,
-            "timing_s": {"wall": round(wall, 1), "render_and_labels": round(t_render, 1), "depth_model": round(t_model, 1),
-                         "algorithm1_all_modes": round(t_alg, 1), "motion_cue": round(t_motion, 1),
-                         "per_frame_ms": round(1e3 * wall / max(n_frames, 1), 2)},
-            "verdicts": [v.__dict__ for v in verdicts]}
+
+    run_items(run_flight, specs, runner=runner, on_result=finished)
+    res = report(complete=True)
+    if json_path is not None:
+        _write_report(json_path, res)
+    return res
+
+
+def _write_report(path: str | Path, report: dict) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(path, json.dumps(to_json(report), indent=2, default=str) + "\n")
+
+
+def _resume(path: Path, arguments: dict, modes: tuple[str, ...]) -> dict[tuple[str, int, int], list[FlightVerdict]]:
+    """The finished flights of the report at ``path`` (none if there is no file), checked to be of a run with
+    ``arguments``."""
+    if not path.exists():
+        return {}
+    try:
+        before = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise InvalidInputError(f"json: {path} is not a readable eval flights report ({exc}); give --restart to overwrite it") from None
+    if not isinstance(before, dict) or "arguments" not in before or "verdicts" not in before:
+        raise InvalidInputError(f"json: {path} is not a resumable eval flights report; give --restart to overwrite it")
+    now = json.loads(json.dumps(to_json(arguments)))
+    if before["arguments"] != now:
+        raise InvalidInputError(f"json: {path} holds a run with other arguments ({_difference(before['arguments'], now)}); "
+                                f"run with those, write to another --json, or give --restart to overwrite it")
+    out: dict[tuple[str, int, int], list[FlightVerdict]] = {}
+    for d in before["verdicts"]:
+        v = FlightVerdict(**d)
+        out.setdefault((v.category, v.index, v.seed), []).append(v)
+    # a flight counts as done only with a verdict in every mode, in the modes' order
+    return {k: sorted(vs, key=lambda v: modes.index(v.mode)) for k, vs in out.items() if {v.mode for v in vs} == set(modes)}
+
+
+def _difference(a: dict, b: dict) -> str:
+    keys = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+    return "; ".join(f"{k}: {_short(a.get(k))} then, {_short(b.get(k))} now" for k in keys[:3]) or "different"
+
+
+def _short(v: object) -> str:
+    text = repr(v)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _forward_speed(trajectory, t: float, dt: float = 0.05) -> float:
