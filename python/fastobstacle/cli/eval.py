@@ -55,32 +55,30 @@ def cmd_detect(args: argparse.Namespace) -> int:
     import cv2
     from tqdm import tqdm
 
-    from fastobstacle.cli.drones import finders
-    from fastobstacle.eval.detect import AP_CONF, evaluate_inputs, format_table, recall_plot, write_report
-    from fastobstacle.io.drone_set import load_drone_set
+    from fastobstacle.cli._args import runner_from_args
+    from fastobstacle.eval.detect import AP_CONF, evaluate_drone_set, format_table, recall_plot, write_report
+    from fastobstacle.io.drone_set import frame_names
 
-    ds = load_drone_set(args.data, max_images=args.max_images)
-    if not ds.frames:
-        raise InvalidInputError(f"--data: no frames in {args.data}")
-    ap_conf = min(AP_CONF, args.conf)
-    fs = finders(args, args.inputs, ap_conf)   # detectors keep everything down to the AP threshold
-    # one untimed frame per input first: onnxruntime's first run allocates, and the S2D model loads
-    fr = ds.frames[0]
-    for f in fs.values():
-        f.detect(fr.rgb, points=fr.points, T_cam_from_lidar=ds.T_cam_from_lidar, camera=ds.camera)
-    results = evaluate_inputs(ds, fs, conf=args.conf, iou_threshold=args.iou, ap_conf=ap_conf,
-                              progress=lambda it, desc: tqdm(it, desc=desc, unit="frame", total=len(ds.frames)))
-    n_gt = sum(len(f.boxes) for f in ds.frames)
-    print(f"\n{args.data}: {len(ds.frames)} frames, {n_gt} drones; conf {args.conf}, IoU {args.iou}; "
-          f"ms = median whole path (projection + densify + detector at score ≥ {ap_conf:g}), {args.threads} threads\n")
+    runner = runner_from_args(args)
+    n_frames = len(frame_names(args.data, max_images=args.max_images))
+    ap_conf = min(AP_CONF, args.conf)   # detectors keep everything down to the AP threshold
+    threads = args.threads if args.threads is not None else (2 if runner.kind == "serial" else 1)
+    with tqdm(total=n_frames, desc="eval detect", unit="frame") as bar:
+        results = evaluate_drone_set(args.data, args.inputs, models=dict(args.models or []), conf=args.conf,
+                                     iou_threshold=args.iou, ap_conf=ap_conf, threads=threads,
+                                     max_images=args.max_images, runner=runner, on_frames=bar.update)
+    first = next(iter(results.values()))
+    print(f"\n{args.data}: {first['frames']} frames, {first['metrics']['n_gt']} drones; conf {args.conf}, IoU {args.iou}; "
+          f"ms = median whole path (projection + densify + detector at score ≥ {ap_conf:g}), {threads} threads "
+          f"per process on {runner.describe()}\n")
     print(format_table(results))
     args.out.mkdir(parents=True, exist_ok=True)
     plot = args.out / "recall_vs_distance.png"
     if not cv2.imwrite(str(plot), recall_plot(results)):
         raise OSError(f"could not write {plot}")
     report = args.json or args.out / "eval_detect.json"
-    write_report(report, results, data=str(args.data), frames=len(ds.frames), conf=args.conf, ap_conf=ap_conf,
-                 iou=args.iou, threads=args.threads)
+    write_report(report, results, data=str(args.data), frames=first["frames"], conf=args.conf, ap_conf=ap_conf,
+                 iou=args.iou, threads=threads)
     print(f"\nwrote {plot} and {report}")
     return 0
 
@@ -157,6 +155,7 @@ def flight_modes() -> list[str]:
 
 def add_parsers(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
     from fastobstacle.detection.drones import INPUTS
+    from fastobstacle.eval.detect import CHUNK_FRAMES
     from fastobstacle.eval.flights import DEFAULT_MODES, OVERRIDABLE, SOURCES
     from fastobstacle.eval.sweep import DEFAULT_SOURCE
     from fastobstacle.obstacles.config import PRESETS
@@ -196,7 +195,8 @@ def add_parsers(sub: argparse._SubParsersAction, common: argparse.ArgumentParser
                            description="Runs each input's whole path (LiDAR projection, densification, detector) over "
                            "a `fastobstacle sim drones` folder; prints precision, recall and IoU at --conf, AP over "
                            "every detection (score ≥ 0.001), and ms/frame beside the thesis's numbers; writes "
-                           "recall_vs_distance.png and JSON.")
+                           "recall_vs_distance.png and JSON. With --workers or --ray the frames run in chunks "
+                           f"of {CHUNK_FRAMES}, each worker reading its own; the tables are the same.")
     edd.add_argument("--data", type=existing_dir, required=True, help="a `fastobstacle sim drones` folder")
     from fastobstacle.cli.drones import add_models_arg
 
@@ -207,9 +207,12 @@ def add_parsers(sub: argparse._SubParsersAction, common: argparse.ArgumentParser
                           "AP is over every detection down to 0.001")
     edd.add_argument("--iou", type=fraction, default=0.5, help="match IoU (default: %(default)s)")
     edd.add_argument("--max-images", type=positive_int, default=None, help="at most this many frames (default: all)")
-    edd.add_argument("--threads", type=positive_int, default=2, help="onnxruntime threads (default: %(default)s)")
+    edd.add_argument("--threads", type=positive_int, default=None,
+                     help="onnxruntime threads of the detectors in each process: per worker with --workers or --ray "
+                          "(default: 2 in this process, 1 per worker)")
     edd.add_argument("--out", type=Path, default=Path("fastobstacle-eval"), help="folder for the plot and JSON (default: %(default)s)")
     edd.add_argument("--json", type=Path, default=None, help="JSON report path (default: OUT/eval_detect.json)")
+    add_runner_args(edd)
     edd.set_defaults(func=cmd_detect)
 
     efl = evsub.add_parser("flights", parents=[common], help="SPEC §8's flight benchmark in the simulated world (one verdict per flight)",

@@ -18,6 +18,8 @@ _EXPORTS = {
     "DroneSet": ".detect",
     "Frame": ".detect",
     "evaluate_inputs": ".detect",
+    "evaluate_drone_set": ".detect",
+    "CHUNK_FRAMES": ".detect",
     "load_drone_set": ".detect",
     "read_yolo_labels": ".detect",
     "recall_plot": ".detect",

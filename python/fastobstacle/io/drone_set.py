@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 import cv2
@@ -45,8 +46,19 @@ def read_yolo_labels(path: Path, width: int, height: int) -> np.ndarray:
     return np.stack([cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2], 1)
 
 
-def load_drone_set(data: str | Path, *, max_images: int | None = None) -> DroneSet:
-    """Reads a set written by ``fastobstacle sim drones`` (images, lidar, labels, meta.jsonl, calib.json)."""
+def frame_names(data: str | Path, *, max_images: int | None = None) -> list[str]:
+    """The frames of a ``fastobstacle sim drones`` folder, in the order :func:`load_drone_set` reads them
+    (sorted by name; the first ``max_images``)."""
+    root = Path(data)
+    names = sorted(p.stem for p in (root / "images").glob("*.png"))
+    if not names:
+        raise InvalidInputError(f"data: no images under {root / 'images'}")
+    return names[:max_images] if max_images else names
+
+
+def load_drone_set(data: str | Path, *, max_images: int | None = None, names: Sequence[str] | None = None) -> DroneSet:
+    """Reads a set written by ``fastobstacle sim drones`` (images, lidar, labels, meta.jsonl, calib.json).
+    ``names``: only these frames (of :func:`frame_names`), in this order — a worker reads just its share."""
     root = Path(data)
     calib_path = root / "calib.json"
     if not calib_path.is_file():
@@ -62,11 +74,7 @@ def load_drone_set(data: str | Path, *, max_images: int | None = None) -> DroneS
             if line.strip():
                 rec = json.loads(line)
                 distance[rec["frame"]] = float(rec["distance"])
-    names = sorted(p.stem for p in (root / "images").glob("*.png"))
-    if not names:
-        raise InvalidInputError(f"data: no images under {root / 'images'}")
-    if max_images:
-        names = names[:max_images]
+    names = frame_names(root, max_images=max_images) if names is None else list(names)
     frames = []
     for n in names:
         bgr = cv2.imread(str(root / "images" / f"{n}.png"), cv2.IMREAD_COLOR)
