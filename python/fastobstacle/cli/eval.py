@@ -97,7 +97,7 @@ def cmd_flights(args: argparse.Namespace) -> int:
         return _cmd_sweep(args, runner, counts)
     for name in ("seeds", "select_seeds", "report_seeds", "source"):
         if getattr(args, name) is not None:
-            raise InvalidInputError(f"--{name.replace('_', '-')}: only with --sweep")
+            args.parser.error(f"--{name.replace('_', '-')}: only with --sweep")
     plan = ef.flight_plan(counts, seed=args.seed, limit=args.limit)
     modes = tuple(args.modes) if args.modes else ef.DEFAULT_MODES
     with tqdm(total=len(plan), desc="eval flights", unit="flight") as bar:
@@ -121,7 +121,7 @@ def _cmd_sweep(args: argparse.Namespace, runner, counts: dict[str, int]) -> int:
     from fastobstacle.eval import sweep as es
 
     if args.modes:
-        raise InvalidInputError("--modes: a sweep runs one mode, --source with the swept (or default) preset")
+        args.parser.error("--modes: a sweep runs one mode, --source with the swept (or default) preset")
     grid = es.Sweep.parse(args.sweep)
     select = es.parse_seeds(args.select_seeds) if args.select_seeds is not None else None
     report = es.parse_seeds(args.report_seeds) if args.report_seeds is not None else None
@@ -256,4 +256,4 @@ def add_parsers(sub: argparse._SubParsersAction, common: argparse.ArgumentParser
                     help=f"with --sweep: the depth source of the one mode swept, SOURCE-PRESET (default: "
                          f"{DEFAULT_SOURCE})")
     add_runner_args(efl)
-    efl.set_defaults(func=cmd_flights)
+    efl.set_defaults(func=cmd_flights, parser=efl)
