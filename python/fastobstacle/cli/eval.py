@@ -120,6 +120,8 @@ def _cmd_sweep(args: argparse.Namespace, runner, counts: dict[str, int]) -> int:
     from fastobstacle._report import write_json
     from fastobstacle.eval import sweep as es
 
+    if args.restart:
+        args.parser.error("--restart: a sweep does not resume (its --json is written when it ends)")
     if args.modes:
         args.parser.error("--modes: a sweep runs one mode, --source with the swept (or default) preset")
     grid = es.Sweep.parse(args.sweep)
