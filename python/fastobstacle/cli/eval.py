@@ -242,7 +242,8 @@ def add_parsers(sub: argparse._SubParsersAction, common: argparse.ArgumentParser
                           "other arguments is otherwise refused)")
     sw = efl.add_argument_group("sweeps (a grid of configurations × seed streams, all flights at once on the runner)")
     sw.add_argument("--sweep", nargs="+", default=None, metavar="FIELD=V1,V2",
-                    help=f"grid of FIELD=V1,V2,...: preset ({', '.join(PRESETS)}), stop_distance, corridor (m), or an "
+                    help=f"grid of FIELD=V1,V2,...: preset ({', '.join(PRESETS)}), stop_distance (m), corridor (the ground truth's corridor "
+                         f"distance and the flights' clearance, m), or an "
                          f"Algorithm 1 field ({', '.join(OVERRIDABLE)}); e.g. --sweep preset=path,center "
                          f"stop_distance=1.0,1.5,2.0")
     sw.add_argument("--seeds", default=None, metavar="SEEDS",

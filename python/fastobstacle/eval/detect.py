@@ -179,7 +179,8 @@ def evaluate_drone_set(data: str | Path, inputs: Sequence[str] = INPUTS, *, mode
     order and scored exactly as :func:`evaluate_inputs` does, so everything but the timings is the same whatever
     the runner. The finders keep detections down to ``ap_conf`` (for AP). ``threads``: onnxruntime threads per
     process (default 2 in this process, 1 per worker). ``on_frames(n)`` runs here as each chunk of ``n`` frames
-    finishes. (No resume: a run starts from the first frame.)"""
+    finishes. On a Ray cluster ``data`` must be at the same path on every node (the workers read it). (No
+    resume: a run starts from the first frame.)"""
     _check_ap_conf(conf, ap_conf)
     check_int(chunk_frames, "chunk_frames", min=1)
     if threads is None:

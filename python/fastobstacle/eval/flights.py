@@ -262,7 +262,8 @@ def evaluate_flights(plan: list[tuple[str, int, int]], *, modes: tuple[str, ...]
     JSON left by an interrupted one skips the flights it holds (by category, index and seed) and ends with the
     same report (timings aside: they cover the flights run this time, ``timing_s["timed_flights"]``). A JSON
     with other arguments is refused (:class:`~fastobstacle.errors.InvalidInputError`) unless ``restart``, which
-    starts afresh and overwrites it."""
+    starts afresh and overwrites it. The runner and ``threads`` are not among the arguments (they change no
+    verdict): a run may be resumed on another runner."""
     modes = tuple(modes)
     check_modes(modes)
     check_number(fps, "fps", min=0, min_open=True)
