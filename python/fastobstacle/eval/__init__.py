@@ -18,6 +18,8 @@ _EXPORTS = {
     "DroneSet": ".detect",
     "Frame": ".detect",
     "evaluate_inputs": ".detect",
+    "evaluate_drone_set": ".detect",
+    "CHUNK_FRAMES": ".detect",
     "load_drone_set": ".detect",
     "read_yolo_labels": ".detect",
     "recall_plot": ".detect",
@@ -34,6 +36,12 @@ _EXPORTS = {
     "evaluate_flights": ".flights",
     "confusion": ".flights",
     "format_tables": ".flights",
+    "FlightSpec": ".flights",
+    "run_flight": ".flights",
+    "sweep": ".sweep",
+    "Sweep": ".sweep",
+    "plan_sweep": ".sweep",
+    "run_sweep": ".sweep",
 }
 
 __getattr__, __dir__, __all__ = attach(__name__, _EXPORTS)
