@@ -1,11 +1,15 @@
-"""``fastobstacle sim depth | approach | flights | drones``: data sets from the simulated world (the sim extra)."""
+"""``fastobstacle sim depth | approach | flights | drones``: data sets from the simulated world (the sim extra).
+
+Each takes ``--workers N`` / ``--ray [ADDRESS]`` / ``--retries K`` (:func:`fastobstacle.cli._args.add_runner_args`):
+the set's items (rooms, flights) run there and the folder holds the same bytes wherever they ran; a command
+started again on the folder of an interrupted run with the same arguments finishes it (``fastobstacle.sim.datasets``)."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
-from fastobstacle.cli._args import fraction, parse_size, positive_float, positive_int
+from fastobstacle.cli._args import add_runner_args, fraction, parse_size, positive_float, positive_int, runner_from_args
 
 CATEGORIES = ("static", "moving_hover", "moving_flying", "walls_windows")
 
@@ -23,10 +27,12 @@ def cmd_depth(args: argparse.Namespace) -> int:
     from fastobstacle.sim import write_depth_set
 
     splits = {"train": args.train, "val": args.val, "test": args.test}
+    runner = runner_from_args(args)
     with tqdm(total=sum(splits.values()), desc="sim depth", unit="view") as bar:
         meta = write_depth_set(args.out, splits=splits, seed=args.seed, camera=_camera(args),
-                               views_per_scene=args.views_per_scene, progress=bar.update)
-    print(f"wrote {sum(meta['splits'].values())} RGB + depth pairs ({', '.join(f'{k} {v}' for k, v in splits.items())}) to {args.out}")
+                               views_per_scene=args.views_per_scene, progress=bar.update, runner=runner)
+    print(f"wrote {sum(meta['splits'].values())} RGB + depth pairs ({', '.join(f'{k} {v}' for k, v in splits.items())}) to {args.out}"
+          f" (ran in {runner.describe()})")
     return 0
 
 
@@ -35,10 +41,11 @@ def cmd_approach(args: argparse.Namespace) -> int:
 
     from fastobstacle.sim import write_approach_set
 
+    runner = runner_from_args(args)
     with tqdm(total=args.count, desc="sim approach", unit="view") as bar:
         write_approach_set(args.out, count=args.count, seed=args.seed, camera=_camera(args),
-                           views_per_flight=args.views_per_flight, categories=tuple(args.categories), progress=bar.update)
-    print(f"wrote {args.count} RGB + depth pairs down simulated flight paths to {args.out}")
+                           views_per_flight=args.views_per_flight, categories=tuple(args.categories), progress=bar.update, runner=runner)
+    print(f"wrote {args.count} RGB + depth pairs down simulated flight paths to {args.out} (ran in {runner.describe()})")
     return 0
 
 
@@ -50,14 +57,16 @@ def cmd_flights(args: argparse.Namespace) -> int:
     from fastobstacle.sim.datasets import flight_frame_count
 
     cats = tuple(args.categories) if args.categories else ALL
+    runner = runner_from_args(args)
     total = flight_frame_count(args.per_category, cats, args.seed, args.fps, args.corridor)
     with tqdm(total=total, desc="sim flights", unit="frame") as bar:
         summary = write_flights(args.out, per_category=args.per_category, categories=cats, seed=args.seed,
-                                camera=_camera(args), fps=args.fps, corridor_distance=args.corridor, progress=bar.update)
+                                camera=_camera(args), fps=args.fps, corridor_distance=args.corridor, progress=bar.update,
+                                runner=runner)
     rows = [[m["sequence"], m["frames"], m["frames_with_obstacle"],
              "POTENTIAL COLLISION" if m["potential_collision"] else "clear"] for m in summary]
     print(format_table(["sequence", "frames", "with an obstacle ahead", "verdict"], rows, align="<>><",
-                       footer=f"{len(summary)} sequences in {args.out}"))
+                       footer=f"{len(summary)} sequences in {args.out} (ran in {runner.describe()})"))
     return 0
 
 
@@ -68,11 +77,14 @@ def cmd_drones(args: argparse.Namespace) -> int:
 
     lidar = LidarConfig.preset(args.lidar, max_range=args.lidar_range, range_noise_std=args.lidar_noise,
                                dropout=args.lidar_dropout)
+    runner = runner_from_args(args)
     with tqdm(total=args.count, desc="sim drones", unit="image") as bar:
         write_drone_set(args.out, count=args.count, seed=args.seed, camera=_camera(args), lidar=lidar,
-                        views_per_scene=args.views_per_scene, distance=tuple(args.distance), progress=bar.update)
+                        views_per_scene=args.views_per_scene, distance=tuple(args.distance), progress=bar.update,
+                        runner=runner)
     labelled = sum(1 for f in (args.out / "labels").glob("*.txt") if f.read_text().strip())
-    print(f"wrote {args.count} images ({labelled} with a visible target), LiDAR, sparse depth and YOLO labels to {args.out}")
+    print(f"wrote {args.count} images ({labelled} with a visible target), LiDAR, sparse depth and YOLO labels to {args.out}"
+          f" (ran in {runner.describe()})")
     return 0
 
 
@@ -89,6 +101,7 @@ def add_parsers(sub: argparse._SubParsersAction, common: argparse.ArgumentParser
                        help=f"image width x height in pixels (default: {size})")
         p.add_argument("--hfov", type=positive_float, default=82.6,
                        help="horizontal field of view, degrees (default: the Tello's %(default)s)")
+        add_runner_args(p)
         return p
 
     d = subparser("depth", "sim-depth", "RGB + depth (uint16 mm PNG) pairs in seeded splits")

@@ -11,23 +11,42 @@ same bytes. They report progress through an optional ``progress(n)`` callback (t
 
 Depth PNGs hold ``round(z · 1000)``, clipped to 1..65535, with 0 where the camera saw nothing (never the
 case in the package's closed rooms).
+
+**Items, workers, resuming.** Each writer splits its set into *items* — one room's views (depth, drones),
+one flight (flights), one flight's views (approach) — each seeded by values the writer draws up front, so an
+item writes the same files wherever it runs. ``runner=`` (:class:`fastobstacle.parallel.Runner`) runs them in
+this process (the default), in worker processes or on a Ray cluster; every item writes its own image files
+(atomically: a temporary name, then a rename) and returns its index records, and the writer assembles the
+index files (``frames.jsonl``, ``index.jsonl``, ``meta.jsonl``) and ``meta.json`` / ``calib.json`` in item
+order at the end, so the folder holds the same bytes for every runner. On a Ray cluster ``out`` must be a
+folder every node sees (a shared file system). ``progress(n)`` is called on the caller's side as each item
+finishes, with the number of views (frames) it wrote.
+
+Each finished item is recorded in ``out/.items/`` (:class:`fastobstacle.parallel.Checkpoint`: ``run.json``
+with the writer's arguments, one small JSON file of index records per item). The folder is kept after the run:
+a run started again with the same arguments (after an interruption, or on a finished set) renders only the
+items not recorded there — the rest count for ``progress`` at once — and writes the same bytes as an
+uninterrupted run; a run with other arguments into the same folder is refused (``InvalidInputError``).
 """
 
 from __future__ import annotations
 
+import io
 import json
 import logging
 import math
 import zlib
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
 
 from fastobstacle._core import InvalidInputError
 from fastobstacle.geometry.projection import project_points
+from fastobstacle.parallel import Checkpoint, Runner, atomic_write_bytes, atomic_write_text, run_items
 from fastobstacle.sim.generate import as_rng, footprint_discs, mover, random_free_pose, random_lights, random_obstacles, random_room, random_scene
 from fastobstacle.geometry.transforms import transform_points
 from fastobstacle.sim.geometry import CameraConfig
@@ -44,6 +63,12 @@ Progress = Callable[[int], object] | None
 #: Flight categories (SPEC §8).
 CATEGORIES = ("static", "moving_hover", "moving_flying", "walls_windows")
 
+#: The folder (inside a set's ``out``) that records its finished items.
+ITEMS_FOLDER = ".items"
+
+#: The item layout a checkpoint was written for: a checkpoint of another layout is refused, not mixed in.
+_ITEMS_FORMAT = 1
+
 
 def depth_to_png(depth: np.ndarray) -> np.ndarray:
     """Metres → uint16 millimetres; 0 for no depth (inf, NaN, ≤ 0)."""
@@ -53,14 +78,30 @@ def depth_to_png(depth: np.ndarray) -> np.ndarray:
     return mm.astype(np.uint16)
 
 
+def _write_png(path: Path, img: np.ndarray) -> None:
+    """``img`` as a PNG at ``path``, atomically (the bytes ``cv2.imwrite`` would write)."""
+    ok, buf = cv2.imencode(".png", img)
+    if not ok:
+        raise OSError(f"cannot encode {path}")
+    atomic_write_bytes(path, buf.tobytes())
+
+
 def _write_rgb(path: Path, rgb: np.ndarray) -> None:
-    if not cv2.imwrite(str(path), np.ascontiguousarray(rgb[..., ::-1])):
-        raise OSError(f"cannot write {path}")
+    _write_png(path, np.ascontiguousarray(rgb[..., ::-1]))
 
 
 def _write_u16(path: Path, img: np.ndarray) -> None:
-    if not cv2.imwrite(str(path), img):
-        raise OSError(f"cannot write {path}")
+    _write_png(path, img)
+
+
+def _write_npy(path: Path, arr: np.ndarray) -> None:
+    buf = io.BytesIO()
+    np.save(buf, arr)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def _write_lines(path: Path, records: Sequence[dict]) -> None:
+    atomic_write_text(path, "".join(json.dumps(r) + "\n" for r in records))
 
 
 def split_rng(seed: int, split: str) -> np.random.Generator:
@@ -81,18 +122,88 @@ def _check_count(name: str, v: object) -> int:
     return int(v)
 
 
+def _checkpoint(out: Path, arguments: dict) -> Checkpoint:
+    """The record of a set's finished items; refuses (``InvalidInputError``) a folder of a run with other
+    arguments, before anything is written there."""
+    return Checkpoint(out / ITEMS_FOLDER, {"items_format": _ITEMS_FORMAT, **arguments})
+
+
+def _run(fn: Callable[[Any], Any], items: Sequence[Any], *, ckpt: Checkpoint, runner: Runner | None,
+         progress: Progress, views: Callable[[Any], int]) -> list:
+    """``fn`` over the ``items`` not yet recorded in ``ckpt`` (run where ``runner`` says), each recorded there
+    as it finishes; the results of all items in item order (recorded ones read back). ``views(result)``: how
+    many views an item wrote, for ``progress``."""
+    results: list = [None] * len(items)
+    todo = []
+    for k in range(len(items)):
+        if ckpt.done(f"{k:06d}"):
+            results[k] = ckpt.load(f"{k:06d}")
+            if progress:
+                progress(views(results[k]))
+        else:
+            todo.append(k)
+    if len(todo) < len(items):
+        log.info("%s: %d of %d items already written, resuming with the other %d", ckpt.folder.parent, len(items) - len(todo),
+                 len(items), len(todo))
+
+    def finished(j: int, result: Any) -> None:
+        k = todo[j]
+        result = json.loads(json.dumps(result))   # the same values as a result read back from the checkpoint
+        ckpt.save(f"{k:06d}", result)             # after the item's files: a record means the item is complete
+        results[k] = result
+        if progress:
+            progress(views(result))
+
+    run_items(fn, [items[k] for k in todo], runner=runner, on_result=finished)
+    return results
+
+
 # ------------------------------------------------------------------------------------------------ depth set
 
+@dataclass(frozen=True)
+class _DepthItem:
+    """One room's views of a depth split: views ``first`` … ``first + views - 1`` of ``folder``."""
+
+    folder: str
+    scene_seed: int
+    first: int
+    views: int
+    camera: CameraConfig
+
+
+def _depth_item(item: _DepthItem) -> list[dict]:
+    d = Path(item.folder)
+    scene = random_scene(item.scene_seed)
+    view_rng = np.random.default_rng(item.scene_seed + 1)
+    records = []
+    with World(scene, item.camera) as world:
+        for i in range(item.first, item.first + item.views):
+            pos, yaw = random_free_pose(view_rng, scene)
+            pitch = float(view_rng.uniform(-0.25, 0.25))
+            world.set_ego(pos, yaw=yaw, pitch=pitch)
+            frame = world.render()
+            assert frame.depth is not None  # render() draws depth unless told not to
+            name = f"{i:06d}"
+            _write_rgb(d / "rgb" / f"{name}.png", frame.rgb)
+            _write_u16(d / "depth" / f"{name}.png", depth_to_png(frame.depth))
+            records.append({"frame": name, "scene_seed": item.scene_seed, "poses": frame.poses.to_dict()})
+    return records
+
+
 def write_depth_set(out: str | Path, *, splits: dict[str, int] | None = None, seed: int = 0,
-                    camera: CameraConfig | None = None, views_per_scene: int = 8, progress: Progress = None) -> dict:
+                    camera: CameraConfig | None = None, views_per_scene: int = 8, progress: Progress = None,
+                    runner: Runner | None = None) -> dict:
     """RGB + metric depth pairs from random rooms. Layout::
 
         out/meta.json                       camera, seed, splits, depth encoding
         out/<split>/rgb/000000.png          RGB
         out/<split>/depth/000000.png        uint16 millimetres
         out/<split>/frames.jsonl            per view: scene seed, poses
+        out/.items/                         the finished items (resuming; module docstring)
 
-    Returns the contents of ``meta.json``."""
+    One item is one room's ``views_per_scene`` views; the rooms' seeds are drawn in order from each split's
+    stream, so every runner (``runner``: module docstring) writes the bytes a serial run writes — the same as
+    before items existed. Returns the contents of ``meta.json``."""
     splits = {"train": 40, "val": 8, "test": 8} if splits is None else dict(splits)
     for k, v in splits.items():
         _check_count(f"splits[{k!r}]", v)
@@ -103,49 +214,114 @@ def write_depth_set(out: str | Path, *, splits: dict[str, int] | None = None, se
     out = Path(out)
     meta = {"kind": "depth", "seed": int(seed), "splits": splits, "views_per_scene": vps, "camera": _camera_dict(camera),
             "depth_png": "uint16 millimetres of z-depth, 0 = none"}
+    ckpt = _checkpoint(out, {k: v for k, v in meta.items() if k != "depth_png"})
+    items: list[_DepthItem] = []
+    split_of: list[str] = []
     for split, count in splits.items():
         rng = split_rng(seed, split)
         d = out / split
         (d / "rgb").mkdir(parents=True, exist_ok=True)
         (d / "depth").mkdir(parents=True, exist_ok=True)
-        with open(d / "frames.jsonl", "w", encoding="utf-8") as index:
-            i = 0
-            while i < count:
-                scene_seed = int(rng.integers(2**31))
-                scene = random_scene(scene_seed)
-                view_rng = np.random.default_rng(scene_seed + 1)
-                with World(scene, camera) as world:
-                    for _ in range(min(vps, count - i)):
-                        pos, yaw = random_free_pose(view_rng, scene)
-                        pitch = float(view_rng.uniform(-0.25, 0.25))
-                        world.set_ego(pos, yaw=yaw, pitch=pitch)
-                        frame = world.render()
-                        assert frame.depth is not None  # render() draws depth unless told not to
-                        name = f"{i:06d}"
-                        _write_rgb(d / "rgb" / f"{name}.png", frame.rgb)
-                        _write_u16(d / "depth" / f"{name}.png", depth_to_png(frame.depth))
-                        index.write(json.dumps({"frame": name, "scene_seed": scene_seed, "poses": frame.poses.to_dict()}) + "\n")
-                        i += 1
-                        if progress:
-                            progress(1)
-        log.info("depth set: %d views in %s", count, d)
-    (out / "meta.json").write_text(json.dumps(meta, indent=2))
+        for first in range(0, count, vps):
+            items.append(_DepthItem(str(d), int(rng.integers(2**31)), first, min(vps, count - first), camera))
+            split_of.append(split)
+    results = _run(_depth_item, items, ckpt=ckpt, runner=runner, progress=progress, views=len)
+    for split, count in splits.items():
+        _write_lines(out / split / "frames.jsonl", [rec for s, r in zip(split_of, results) if s == split for rec in r])
+        log.info("depth set: %d views in %s", count, out / split)
+    atomic_write_text(out / "meta.json", json.dumps(meta, indent=2))
     return meta
+
+
+@dataclass(frozen=True)
+class _ApproachItem:
+    """Views ``first`` … ``first + views - 1`` of an approach set, down the path of flight number ``flight``."""
+
+    out: str
+    seed: int
+    flight: int
+    first: int
+    views: int
+    min_clearance: float
+    categories: tuple[str, ...]
+    camera: CameraConfig
+
+
+#: Flights an approach item may draw (each with 20 tries per view) before it gives up.
+_APPROACH_MAX_FLIGHTS = 50
+
+
+def approach_rng(seed: int, flight: int) -> np.random.Generator:
+    """The generator of flight number ``flight`` of :func:`write_approach_set`'s set of ``seed``."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), zlib.crc32(b"approach"), int(flight)]))
+
+
+def _approach_item(item: _ApproachItem) -> list[dict]:
+    out, categories, min_clearance = Path(item.out), item.categories, item.min_clearance
+    rng = approach_rng(item.seed, item.flight)
+    records: list[dict] = []
+    for _ in range(_APPROACH_MAX_FLIGHTS):
+        # Usually one flight gives all its views; one that does not in 20 tries per view is followed by another.
+        category = categories[int(rng.integers(len(categories)))]
+        flight = make_flight(category, np.random.default_rng(rng.integers(2**63)))
+        # Partition walls are left to the wall test below and the rendered-depth test.
+        discs = footprint_discs(flight.scene, max_part_size=2.0)
+        walls = [ob.position[0] for ob in flight.scene.obstacles if ob.name == "partition"]
+        room = flight.scene.room
+        with World(flight.scene, item.camera) as world:
+            tries = 0
+            while len(records) < item.views and tries < 20 * item.views:
+                tries += 1
+                t = float(rng.uniform(0.0, flight.duration))
+                pos, yaw = flight.trajectory.pose(t)
+                pos = np.array(pos, float)
+                if category in ("static", "walls_windows"):
+                    pos[0] = rng.uniform(pos[0], room.length - 0.6)  # up to and past the planned end
+                pos[1] += rng.uniform(-0.3, 0.3)
+                pos[2] = float(np.clip(pos[2] + rng.uniform(-0.1, 0.1), 0.25, room.height - 0.25))
+                yaw = float(yaw + rng.uniform(-0.3, 0.3))
+                if not (0.2 < pos[0] < room.length - 0.2 and abs(pos[1]) < room.width / 2 - 0.2):
+                    continue
+                if any(math.hypot(pos[0] - x, pos[1] - y) < r + min_clearance for x, y, r in discs):
+                    continue
+                if any(abs(pos[0] - x) < min_clearance + 0.1 for x in walls):
+                    continue
+                world.set_time(t)
+                world.set_ego(pos, yaw=yaw, pitch=float(rng.uniform(-0.1, 0.1)))
+                frame = world.render()
+                assert frame.depth is not None  # render() draws depth unless told not to
+                if not np.isfinite(frame.depth).any() or float(np.nanmin(frame.depth)) < min_clearance:
+                    continue  # inside or against a moving obstacle
+                name = f"{item.first + len(records):06d}"
+                _write_rgb(out / "rgb" / f"{name}.png", frame.rgb)
+                _write_u16(out / "depth" / f"{name}.png", depth_to_png(frame.depth))
+                records.append({"frame": name, "category": category, "t": round(t, 3), "poses": frame.poses.to_dict()})
+        if len(records) == item.views:
+            return records
+    raise InvalidInputError(f"min_clearance: {min_clearance} m leaves no view in {_APPROACH_MAX_FLIGHTS} flights "
+                            f"(flight {item.flight} of the set)")
 
 
 def write_approach_set(out: str | Path, *, count: int = 64, seed: int = 0, camera: CameraConfig | None = None,
                        views_per_flight: int = 8, min_clearance: float = 0.2, categories: tuple[str, ...] = CATEGORIES,
-                       progress: Progress = None) -> dict:
+                       progress: Progress = None, runner: Runner | None = None) -> dict:
     """RGB + metric depth pairs on the drone's forward path: views along :func:`make_flight` flights of every
     category, mostly facing the scenario's obstacle, at distances from ``min_clearance`` to the room's end.
 
     A random-pose set (:func:`write_depth_set`) rarely holds the view that matters for collision avoidance, a
-    box or wall filling the centre a metre ahead; this set is mostly that view. Flights come from
-    ``split_rng(seed, "approach")`` generators, never from integer seeds, so they never repeat the flights of
-    ``fly sim`` (integer seeds) or ``eval flights`` and ``sim flights`` (integers drawn per category).
+    box or wall filling the centre a metre ahead; this set is mostly that view. Flight number ``k`` (views
+    ``k · views_per_flight`` on) draws its category, its flight and its views' poses from its own generator,
+    :func:`approach_rng` (``SeedSequence([seed, crc32("approach"), k])``), never from integer seeds, so the
+    flights never repeat those of ``fly sim`` (integer seeds) or ``eval flights`` and ``sim flights`` (integers
+    drawn per category); one item is one flight's views (``runner``: module docstring).
+
+    *Changed in this version*: the flights used to share one generator, drawn in turn, which cannot be split
+    into items; a set of the same seed now holds other views than an earlier version's.
+
     Each view jitters the flight's pose (±0.3 m across, ±0.1 m up, ±0.3 rad yaw, ±0.1 rad pitch) and, for
     moving obstacles, the time. Layout: ``out/rgb/NNNNNN.png``, ``out/depth/NNNNNN.png`` (uint16 mm),
-    ``out/frames.jsonl`` and ``out/meta.json``, readable by ``find_rgbd_pairs``. Returns ``meta.json``'s contents."""
+    ``out/frames.jsonl``, ``out/meta.json`` and ``out/.items/``, readable by ``find_rgbd_pairs``. Returns
+    ``meta.json``'s contents."""
     n = _check_count("count", count)
     vpf = _check_count("views_per_flight", views_per_flight)
     if vpf < 1:
@@ -157,55 +333,17 @@ def write_approach_set(out: str | Path, *, count: int = 64, seed: int = 0, camer
         raise InvalidInputError(f"categories: expected some of {CATEGORIES}, got {categories!r}")
     camera = CameraConfig() if camera is None else camera
     out = Path(out)
-    (out / "rgb").mkdir(parents=True, exist_ok=True)
-    (out / "depth").mkdir(parents=True, exist_ok=True)
-    rng = split_rng(seed, "approach")
     meta = {"kind": "approach", "seed": int(seed), "count": n, "views_per_flight": vpf, "min_clearance": float(min_clearance),
             "categories": list(categories),
             "camera": _camera_dict(camera), "depth_png": "uint16 millimetres of z-depth, 0 = none"}
-    with open(out / "frames.jsonl", "w", encoding="utf-8") as index:
-        i = 0
-        while i < n:
-            category = categories[int(rng.integers(len(categories)))]
-            flight = make_flight(category, np.random.default_rng(rng.integers(2**63)))
-            # Partition walls are left to the wall test below and the rendered-depth test.
-            discs = footprint_discs(flight.scene, max_part_size=2.0)
-            walls = [ob.position[0] for ob in flight.scene.obstacles if ob.name == "partition"]
-            room = flight.scene.room
-            with World(flight.scene, camera) as world:
-                written = tries = 0
-                while written < min(vpf, n - i) and tries < 20 * vpf:
-                    tries += 1
-                    t = float(rng.uniform(0.0, flight.duration))
-                    pos, yaw = flight.trajectory.pose(t)
-                    pos = np.array(pos, float)
-                    if category in ("static", "walls_windows"):
-                        pos[0] = rng.uniform(pos[0], room.length - 0.6)  # up to and past the planned end
-                    pos[1] += rng.uniform(-0.3, 0.3)
-                    pos[2] = float(np.clip(pos[2] + rng.uniform(-0.1, 0.1), 0.25, room.height - 0.25))
-                    yaw = float(yaw + rng.uniform(-0.3, 0.3))
-                    if not (0.2 < pos[0] < room.length - 0.2 and abs(pos[1]) < room.width / 2 - 0.2):
-                        continue
-                    if any(math.hypot(pos[0] - x, pos[1] - y) < r + min_clearance for x, y, r in discs):
-                        continue
-                    if any(abs(pos[0] - x) < min_clearance + 0.1 for x in walls):
-                        continue
-                    world.set_time(t)
-                    world.set_ego(pos, yaw=yaw, pitch=float(rng.uniform(-0.1, 0.1)))
-                    frame = world.render()
-                    assert frame.depth is not None  # render() draws depth unless told not to
-                    if not np.isfinite(frame.depth).any() or float(np.nanmin(frame.depth)) < min_clearance:
-                        continue  # inside or against a moving obstacle
-                    name = f"{i:06d}"
-                    _write_rgb(out / "rgb" / f"{name}.png", frame.rgb)
-                    _write_u16(out / "depth" / f"{name}.png", depth_to_png(frame.depth))
-                    index.write(json.dumps({"frame": name, "category": category, "t": round(t, 3),
-                                            "poses": frame.poses.to_dict()}) + "\n")
-                    i += 1
-                    written += 1
-                    if progress:
-                        progress(1)
-    (out / "meta.json").write_text(json.dumps(meta, indent=2))
+    ckpt = _checkpoint(out, {k: v for k, v in meta.items() if k != "depth_png"})
+    (out / "rgb").mkdir(parents=True, exist_ok=True)
+    (out / "depth").mkdir(parents=True, exist_ok=True)
+    items = [_ApproachItem(str(out), int(seed), k, first, min(vpf, n - first), float(min_clearance), categories, camera)
+             for k, first in enumerate(range(0, n, vpf))]
+    results = _run(_approach_item, items, ckpt=ckpt, runner=runner, progress=progress, views=len)
+    _write_lines(out / "frames.jsonl", [rec for r in results for rec in r])
+    atomic_write_text(out / "meta.json", json.dumps(meta, indent=2))
     log.info("approach set: %d views in %s", n, out)
     return meta
 
@@ -398,9 +536,48 @@ def fly(flight: Flight, camera: CameraConfig, *, fps: float = 10.0, corridor_dis
             yield t, frame, corridor(world, corridor_distance, width=corridor_width, height=corridor_height)
 
 
+@dataclass(frozen=True)
+class _FlightItem:
+    """Flight number ``number`` of ``category``, its flight drawn from ``flight_seed``."""
+
+    out: str
+    category: str
+    number: int
+    flight_seed: int
+    camera: CameraConfig
+    fps: float
+    corridor_distance: float
+
+
+def _flight_item(item: _FlightItem) -> dict:
+    category, corridor_distance = item.category, item.corridor_distance
+    flight = make_flight(category, item.flight_seed, clearance=corridor_distance)
+    d = Path(item.out) / category / f"{item.number:03d}"
+    (d / "rgb").mkdir(parents=True, exist_ok=True)
+    (d / "depth").mkdir(parents=True, exist_ok=True)
+    n_obst = 0
+    labels: list[dict] = []
+    for t, frame, lab in fly(flight, item.camera, fps=item.fps, corridor_distance=corridor_distance):
+        name = f"{len(labels):06d}"
+        _write_rgb(d / "rgb" / f"{name}.png", frame.rgb)
+        _write_u16(d / "depth" / f"{name}.png", depth_to_png(frame.depth))
+        T = frame.poses.T_world_from_body
+        labels.append({"frame": name, "category": category, "t": round(t, 6), "ego_position": np.round(T[:3, 3], 6).tolist(),
+                       "ego_yaw": round(math.atan2(T[1, 0], T[0, 0]), 6), **lab.to_dict()})
+        n_obst += lab.obstacle
+    _write_lines(d / "labels.jsonl", labels)
+    meta = {"category": category, "sequence": f"{category}/{item.number:03d}", "frames": len(labels), "fps": item.fps,
+            "frames_with_obstacle": n_obst, "potential_collision": n_obst > 0,
+            "intended_collision": flight.intended_collision, "corridor_distance": corridor_distance}
+    atomic_write_text(d / "scene.json", json.dumps({"scene": flight.scene.to_dict(), "trajectory": asdict(flight.trajectory),
+                                                    "duration": flight.duration, "camera": _camera_dict(item.camera), **meta},
+                                                   indent=1))
+    return meta
+
+
 def write_flights(out: str | Path, *, per_category: int = 2, categories: tuple[str, ...] = CATEGORIES, seed: int = 0,
                   camera: CameraConfig | None = None, fps: float = 10.0, corridor_distance: float = 1.5,
-                  progress: Progress = None) -> list[dict]:
+                  progress: Progress = None, runner: Runner | None = None) -> list[dict]:
     """Flight sequences with per-frame labels. Layout::
 
         out/index.jsonl                            one line per sequence (category, frames, verdict)
@@ -408,9 +585,12 @@ def write_flights(out: str | Path, *, per_category: int = 2, categories: tuple[s
         out/<category>/<nnn>/labels.jsonl          per frame: category, t, ego pose, corridor label (obstacle,
                                                    nearest, obstacles, categories, distance)
         out/<category>/<nnn>/scene.json            the scene, trajectory and camera
+        out/.items/                                the finished flights (resuming; module docstring)
 
     A sequence's ``potential_collision`` is true if any frame has an obstacle in the corridor (the paper's
-    per-flight verdict compares against this)."""
+    per-flight verdict compares against this). One item is one flight; the flights' seeds are drawn in order
+    from each category's stream, so every runner (``runner``: module docstring) writes the bytes a serial run
+    writes — the same as before items existed. Returns the sequences' summaries (``index.jsonl``'s lines)."""
     per = _check_count("per_category", per_category)
     for c in categories:
         if c not in CATEGORIES:
@@ -419,39 +599,18 @@ def write_flights(out: str | Path, *, per_category: int = 2, categories: tuple[s
         raise InvalidInputError(f"fps: must be > 0, got {fps}")
     camera = CameraConfig() if camera is None else camera
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    summaries = []
-    with open(out / "index.jsonl", "w", encoding="utf-8") as index:
-        for category in categories:
-            rng = split_rng(seed, category)
-            for s in range(per):
-                flight = make_flight(category, int(rng.integers(2**31)), clearance=corridor_distance)
-                d = out / category / f"{s:03d}"
-                (d / "rgb").mkdir(parents=True, exist_ok=True)
-                (d / "depth").mkdir(parents=True, exist_ok=True)
-                n_obst = 0
-                n = 0
-                with open(d / "labels.jsonl", "w", encoding="utf-8") as labels:
-                    for t, frame, lab in fly(flight, camera, fps=fps, corridor_distance=corridor_distance):
-                        name = f"{n:06d}"
-                        _write_rgb(d / "rgb" / f"{name}.png", frame.rgb)
-                        _write_u16(d / "depth" / f"{name}.png", depth_to_png(frame.depth))
-                        T = frame.poses.T_world_from_body
-                        rec = {"frame": name, "category": category, "t": round(t, 6), "ego_position": np.round(T[:3, 3], 6).tolist(),
-                               "ego_yaw": round(math.atan2(T[1, 0], T[0, 0]), 6), **lab.to_dict()}
-                        labels.write(json.dumps(rec) + "\n")
-                        n_obst += lab.obstacle
-                        n += 1
-                        if progress:
-                            progress(1)
-                meta = {"category": category, "sequence": f"{category}/{s:03d}", "frames": n, "fps": fps,
-                        "frames_with_obstacle": n_obst, "potential_collision": n_obst > 0,
-                        "intended_collision": flight.intended_collision, "corridor_distance": corridor_distance}
-                (d / "scene.json").write_text(json.dumps({"scene": flight.scene.to_dict(), "trajectory": asdict(flight.trajectory),
-                                                          "duration": flight.duration, "camera": _camera_dict(camera), **meta}, indent=1))
-                index.write(json.dumps(meta) + "\n")
-                summaries.append(meta)
-                log.info("flight %s: %d frames, %d with an obstacle ahead", meta["sequence"], n, n_obst)
+    ckpt = _checkpoint(out, {"kind": "flights", "seed": int(seed), "per_category": per, "categories": list(categories),
+                             "camera": _camera_dict(camera), "fps": fps, "corridor_distance": corridor_distance})
+    items = []
+    for category in categories:
+        rng = split_rng(seed, category)
+        items += [_FlightItem(str(out), category, s, int(rng.integers(2**31)), camera, fps, corridor_distance)
+                  for s in range(per)]
+    summaries = _run(_flight_item, items, ckpt=ckpt, runner=runner, progress=progress,
+                     views=lambda meta: meta["frames"])
+    for meta in summaries:
+        log.info("flight %s: %d frames, %d with an obstacle ahead", meta["sequence"], meta["frames"], meta["frames_with_obstacle"])
+    _write_lines(out / "index.jsonl", summaries)
     return summaries
 
 
@@ -495,9 +654,63 @@ def _place_target(rng: np.random.Generator, room: Room, cam_T: np.ndarray, camer
     return None
 
 
+@dataclass(frozen=True)
+class _DroneItem:
+    """One room's views of a drone set: frames ``first`` … ``first + views - 1``, drawn from ``scene_seed``."""
+
+    out: str
+    scene_seed: int
+    first: int
+    views: int
+    camera: CameraConfig
+    lidar: LidarConfig
+    distance: tuple[float, float]
+
+
+def _drone_item(item: _DroneItem) -> dict:
+    out, camera = Path(item.out), item.camera
+    scene_rng = np.random.default_rng(item.scene_seed)
+    room = random_room(scene_rng)
+    if scene_rng.random() < 0.5:  # a hall, so that the target can be far away
+        room = Room(float(scene_rng.uniform(12, 30)), float(scene_rng.uniform(6, 16)), float(scene_rng.uniform(3, 8)),
+                    room.floor_texture, room.wall_texture, None)
+    base = random_scene(scene_rng, room=room, n_obstacles=(2, 7), partition_share=0.0)
+    target = quadrotor("target", (room.length / 2, 0.0, room.height / 2), movable=True)
+    scene = base.with_obstacles(target)
+    records = []
+    T_cl = None
+    with World(scene, camera) as world:
+        sensor = Lidar(world, item.lidar)
+        for i in range(item.first, item.first + item.views):
+            pos, yaw = random_free_pose(scene_rng, scene, z=(0.6, min(2.5, room.height - 0.4)))
+            world.set_ego(pos, yaw=yaw, pitch=float(scene_rng.uniform(-0.1, 0.1)))
+            cam_T = world.poses().T_world_from_camera
+            placed = _place_target(scene_rng, room, cam_T, camera, item.distance)
+            if placed is None:  # the room is too small in this direction: hide the target behind the camera
+                placed = (transform_points(cam_T, np.array([0.0, 0.0, -1.0])), 0.0)
+            world.place("target", placed[0], placed[1])
+            frame = world.render(depth=False, segmentation=True)
+            label = target_box(world, frame)
+            scan = sensor.scan(scene_rng)
+            T_cl = scan.poses.T_camera_from_lidar
+            sparse = sparse_depth(scan.points, T_cl, camera)
+            name = f"{i:06d}"
+            _write_rgb(out / "images" / f"{name}.png", frame.rgb)
+            _write_npy(out / "lidar" / f"{name}.npy", scan.points)
+            _write_u16(out / "sparse" / f"{name}.png", depth_to_png(sparse))
+            line = label.yolo(camera.width, camera.height)
+            atomic_write_text(out / "labels" / f"{name}.txt", "" if line is None else line + "\n")
+            records.append({"frame": name, "distance": round(label.distance, 6), "visible": label.visible,
+                            "visible_pixels": label.visible_pixels, "truncated": label.truncated,
+                            "box": None if label.box is None else [round(v, 4) for v in label.box],
+                            "lidar_points": int(len(scan.points)), "poses": scan.poses.to_dict()})
+    # The LiDAR's mount on the drone, as the room's last scan saw it (calib.json takes the last room's).
+    return {"frames": records, "T_camera_from_lidar": None if T_cl is None else np.round(T_cl, 9).tolist()}
+
+
 def write_drone_set(out: str | Path, *, count: int = 40, seed: int = 0, camera: CameraConfig | None = None,
                     lidar: LidarConfig | None = None, views_per_scene: int = 4, distance: tuple[float, float] = (1.5, 12.0),
-                    progress: Progress = None) -> dict:
+                    progress: Progress = None, runner: Runner | None = None) -> dict:
     """Images of a quadrotor target with LiDAR, sparse depth and YOLO labels. Layout::
 
         out/calib.json              camera intrinsics, T_camera_from_lidar, LiDAR pattern
@@ -506,10 +719,16 @@ def write_drone_set(out: str | Path, *, count: int = 40, seed: int = 0, camera: 
         out/sparse/000000.png       uint16 mm: the LiDAR points projected into the camera, 0 = no sample
         out/labels/000000.txt       YOLO: "0 cx cy w h" normalised (empty when the target is not visible)
         out/meta.jsonl              per frame: target distance (m), box (pixels), visible pixels, poses
+        out/.items/                 the finished rooms (resuming; module docstring)
 
-    Rooms here run up to 30 m long so the target can be far away."""
+    Rooms here run up to 30 m long so the target can be far away. One item is one room's ``views_per_scene``
+    views; the rooms' seeds are drawn in order from one stream, so every runner (``runner``: module
+    docstring) writes the bytes a serial run writes — the same as before items existed. ``calib.json``'s
+    ``T_camera_from_lidar`` is the last item's (its last scan's: the mount is fixed). Returns ``calib.json``'s
+    contents."""
     n = _check_count("count", count)
-    if _check_count("views_per_scene", views_per_scene) < 1:
+    vps = _check_count("views_per_scene", views_per_scene)
+    if vps < 1:
         raise InvalidInputError("views_per_scene: must be ≥ 1")
     try:
         dmin, dmax = (float(v) for v in distance)
@@ -520,51 +739,18 @@ def write_drone_set(out: str | Path, *, count: int = 40, seed: int = 0, camera: 
     camera = CameraConfig() if camera is None else camera
     lidar = LidarConfig.preset("32x1024", max_range=60.0) if lidar is None else lidar
     out = Path(out)
+    ckpt = _checkpoint(out, {"kind": "drones", "seed": int(seed), "count": n, "views_per_scene": vps,
+                             "camera": _camera_dict(camera), "lidar": asdict(lidar), "distance": [dmin, dmax]})
     for sub in ("images", "lidar", "sparse", "labels"):
         (out / sub).mkdir(parents=True, exist_ok=True)
     rng = split_rng(seed, "drones")
-    i = 0
-    T_cl = None
-    with open(out / "meta.jsonl", "w", encoding="utf-8") as meta:
-        while i < n:
-            scene_rng = np.random.default_rng(int(rng.integers(2**31)))
-            room = random_room(scene_rng)
-            if scene_rng.random() < 0.5:  # a hall, so that the target can be far away
-                room = Room(float(scene_rng.uniform(12, 30)), float(scene_rng.uniform(6, 16)), float(scene_rng.uniform(3, 8)),
-                            room.floor_texture, room.wall_texture, None)
-            base = random_scene(scene_rng, room=room, n_obstacles=(2, 7), partition_share=0.0)
-            target = quadrotor("target", (room.length / 2, 0.0, room.height / 2), movable=True)
-            scene = base.with_obstacles(target)
-            with World(scene, camera) as world:
-                sensor = Lidar(world, lidar)
-                for _ in range(min(views_per_scene, n - i)):
-                    pos, yaw = random_free_pose(scene_rng, scene, z=(0.6, min(2.5, room.height - 0.4)))
-                    world.set_ego(pos, yaw=yaw, pitch=float(scene_rng.uniform(-0.1, 0.1)))
-                    cam_T = world.poses().T_world_from_camera
-                    placed = _place_target(scene_rng, room, cam_T, camera, distance)
-                    if placed is None:  # the room is too small in this direction: hide the target behind the camera
-                        placed = (transform_points(cam_T, np.array([0.0, 0.0, -1.0])), 0.0)
-                    world.place("target", placed[0], placed[1])
-                    frame = world.render(depth=False, segmentation=True)
-                    label = target_box(world, frame)
-                    scan = sensor.scan(scene_rng)
-                    T_cl = scan.poses.T_camera_from_lidar
-                    sparse = sparse_depth(scan.points, T_cl, camera)
-                    name = f"{i:06d}"
-                    _write_rgb(out / "images" / f"{name}.png", frame.rgb)
-                    np.save(out / "lidar" / f"{name}.npy", scan.points)
-                    _write_u16(out / "sparse" / f"{name}.png", depth_to_png(sparse))
-                    line = label.yolo(camera.width, camera.height)
-                    (out / "labels" / f"{name}.txt").write_text("" if line is None else line + "\n")
-                    meta.write(json.dumps({"frame": name, "distance": round(label.distance, 6), "visible": label.visible,
-                                           "visible_pixels": label.visible_pixels, "truncated": label.truncated,
-                                           "box": None if label.box is None else [round(v, 4) for v in label.box],
-                                           "lidar_points": int(len(scan.points)), "poses": scan.poses.to_dict()}) + "\n")
-                    i += 1
-                    if progress:
-                        progress(1)
+    items = [_DroneItem(str(out), int(rng.integers(2**31)), first, min(vps, n - first), camera, lidar, (dmin, dmax))
+             for first in range(0, n, vps)]
+    results = _run(_drone_item, items, ckpt=ckpt, runner=runner, progress=progress,
+                   views=lambda r: len(r["frames"]))
+    _write_lines(out / "meta.jsonl", [rec for r in results for rec in r["frames"]])
     calib = {"camera": _camera_dict(camera), "lidar": asdict(lidar),
-             "T_camera_from_lidar": None if T_cl is None else np.round(T_cl, 9).tolist(),
+             "T_camera_from_lidar": results[-1]["T_camera_from_lidar"] if results else None,
              "yolo_classes": ["drone"], "target_box_m": [0.6, 1.0, 0.3], "seed": int(seed), "count": n}
-    (out / "calib.json").write_text(json.dumps(calib, indent=2))
+    atomic_write_text(out / "calib.json", json.dumps(calib, indent=2))
     return calib
