@@ -215,3 +215,39 @@ def test_cli_runs_on_ray_and_says_where(serial_sets, ray_cluster, tmp_path, caps
     for command in ("depth", "approach", "flights", "drones"):
         args = build_parser().parse_args(["sim", command, "--workers", "3", "--retries", "0"])
         assert (args.workers, args.ray, args.retries) == (3, None, 0)
+
+
+def test_shards_of_many_runs_read_in_place_as_one_set(tmp_path):
+    """Point 4: `sim depth --seed S --out sets/shard-S` on several nodes, then one training set of all of them."""
+    from fastobstacle.io.depth_files import find_rgbd_pairs, find_rgbd_set
+    from fastobstacle.train.depth import train
+    from fastobstacle.train.provenance import data_record
+
+    sets = tmp_path / "sets"
+    for s in (0, 1):
+        datasets.write_depth_set(sets / f"shard-{s}", splits={"train": 2, "val": 1}, seed=s, camera=CAM, views_per_scene=2)
+    one = find_rgbd_set(sets)
+    assert one.sets == (sets / "shard-0", sets / "shard-1") and one.size == (64, 48)
+    each = [find_rgbd_pairs(sets / f"shard-{s}") for s in (0, 1)]
+    assert list(one.pairs) == each[0] + each[1] and len(one.pairs) == 6   # the sum, in a fixed order
+    assert all((sets / "shard-0") in r.parents or (sets / "shard-1") in r.parents for r, _ in one.pairs)  # not copied
+    assert all(d.is_file() and d.parent.name == "depth" for _, d in one.pairs)
+    assert find_rgbd_set([sets / "shard-0", sets / "shard-1"]) == one
+    assert find_rgbd_set([sets / "shard-1" / "train"]).pairs == tuple(find_rgbd_pairs(sets / "shard-1" / "train"))
+    assert data_record(sets) == {"shards": [{"shard": f"shard-{s}", "kind": "depth", "seed": s, "splits": {"train": 2, "val": 1},
+                                             "views_per_scene": 2} for s in (0, 1)]}
+    with pytest.raises(InvalidInputError, match="overlap"):
+        find_rgbd_set([sets, sets / "shard-1"])
+    # A shard that is not finished yet (no meta.json) is refused, not read half-written.
+    with pytest.raises(_Stop):
+        datasets.write_depth_set(sets / "shard-2", splits={"train": 4}, seed=2, camera=CAM, views_per_scene=2,
+                                 progress=lambda n: (_ for _ in ()).throw(_Stop()))
+    with pytest.raises(InvalidInputError, match="shard-2 is an unfinished data set"):
+        find_rgbd_set(sets)
+    shutil.rmtree(sets / "shard-2")
+    # Shards of another image size are refused, by train too (before it needs torch).
+    datasets.write_depth_set(sets / "shard-3", splits={"train": 1}, seed=3, camera=sim.CameraConfig(32, 24))
+    with pytest.raises(InvalidInputError, match=r"differ in size: .*shard-0 holds 64x48, .*shard-3 32x24"):
+        find_rgbd_set(sets)
+    with pytest.raises(InvalidInputError, match="differ in size"):
+        train(sets, tmp_path / "model.onnx", epochs=1)

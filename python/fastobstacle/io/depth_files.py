@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+import json
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -84,6 +86,104 @@ def find_rgbd_pairs(root: str | Path) -> list[tuple[Path, Path]]:
                 pairs.append((rgb, c))
                 break
     return pairs
+
+
+#: The files that make a folder a data set (its generator's record, written when the set is complete).
+SET_RECORDS = ("meta.json", "calib.json")
+
+
+def _is_set(folder: Path) -> bool:
+    return any((folder / name).is_file() for name in SET_RECORDS)
+
+
+def data_sets(root: str | Path) -> list[Path]:
+    """The data sets a folder stands for: the folder itself when it is one (it holds ``meta.json`` or, a split
+    of a set, its parent does) or holds no set below it; else the sets below it (*shards*, each with its own
+    ``meta.json``, e.g. ``sets/shard-0``, ``sets/shard-1`` written by separate ``fastobstacle sim depth`` runs),
+    sorted by path. A folder that a ``fastobstacle sim`` run left unfinished (``.items/`` without
+    ``meta.json``) is refused, and so are RGB/depth pairs beside the shards rather than inside one."""
+    root = Path(root)
+    if not root.is_dir():
+        raise InvalidInputError(f"data: {root} is not a folder")
+    if _is_set(root) or _is_set(root.parent):
+        return [root]
+    unfinished = sorted(p.parent.parent for p in [root.parent / ".items" / "run.json", *root.rglob(".items/run.json")]
+                        if p.is_file() and not _is_set(p.parent.parent))
+    if unfinished:
+        raise InvalidInputError(f"data: {unfinished[0]} is an unfinished data set (no meta.json): run the command that "
+                                "wrote it again to finish it, or leave it out")
+    found = sorted({p.parent for name in SET_RECORDS for p in root.rglob(name)})
+    shards = [d for d in found if not any(o in d.parents for o in found)]
+    if not shards:
+        return [root]
+    loose = [rgb for rgb, _ in find_rgbd_pairs(root) if not any(s in rgb.parents for s in shards)]
+    if loose:
+        raise InvalidInputError(f"data: {root} holds data sets ({shards[0].relative_to(root)}, …) and RGB/depth pairs "
+                                f"outside them ({loose[0].relative_to(root)}); give the sets or the pairs' folder")
+    return shards
+
+
+@dataclass(frozen=True)
+class RGBDSet:
+    """RGB/depth pairs of one or more data sets read in place as one set (:func:`find_rgbd_set`).
+    ``sets``: the data set folders; ``pairs``: their (rgb, depth) paths, set by set; ``size``: (width, height)."""
+
+    sets: tuple[Path, ...]
+    pairs: tuple[tuple[Path, Path], ...]
+    size: tuple[int, int] | None
+
+
+def _set_size(folder: Path, pairs: Sequence[tuple[Path, Path]]) -> tuple[int, int] | None:
+    """(width, height) of a set's images: its (or its split parent's) ``meta.json`` camera, else its first image."""
+    for base in (folder, folder.parent):
+        f = base / "meta.json"
+        if f.is_file():
+            try:
+                cam = json.loads(f.read_text(encoding="utf-8")).get("camera") or {}
+            except (ValueError, AttributeError):
+                raise InvalidInputError(f"data: {f} is not a data set record (JSON object)") from None
+            if "width" in cam and "height" in cam:
+                return int(cam["width"]), int(cam["height"])
+            break
+    if not pairs:
+        return None
+    img = cv2.imread(str(pairs[0][0]), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise InvalidInputError(f"data: cannot read {pairs[0][0]} as an image")
+    return int(img.shape[1]), int(img.shape[0])
+
+
+def find_rgbd_set(folders: str | Path | Sequence[str | Path]) -> RGBDSet:
+    """The (rgb, depth) pairs of several folders as one set, read where they are (nothing is copied): each
+    folder a data set, a split of one, a plain folder of pairs, or a folder of data sets (shards written by
+    many workers or nodes: :func:`data_sets`). Pairs come folder by folder in the order given, shards in path
+    order, and each set's pairs in path order (:func:`find_rgbd_pairs`), so the order is deterministic.
+
+    Refuses (``InvalidInputError``) a set given twice and sets of different image sizes (read from each set's
+    own ``meta.json``)."""
+    folders = [folders] if isinstance(folders, (str, Path)) else list(folders)
+    sets: list[Path] = []
+    for f in folders:
+        for s in data_sets(f):
+            r = s.resolve()
+            for t in sets:
+                t_r = t.resolve()
+                if r == t_r or t_r in r.parents or r in t_r.parents:
+                    raise InvalidInputError(f"data: {s} and {t} overlap (the same pairs twice)")
+            sets.append(s)
+    pairs: list[tuple[Path, Path]] = []
+    sizes: dict[tuple[int, int], Path] = {}
+    for s in sets:
+        own = find_rgbd_pairs(s)
+        size = _set_size(s, own)
+        if size is not None:
+            sizes.setdefault(size, s)
+        pairs += own
+    if len(sizes) > 1:
+        (a, sa), (b, sb) = list(sizes.items())[:2]
+        raise InvalidInputError(f"data: the sets' images differ in size: {sa} holds {a[0]}x{a[1]}, {sb} {b[0]}x{b[1]}; "
+                                "train on sets of one size")
+    return RGBDSet(tuple(sets), tuple(pairs), next(iter(sizes), None))
 
 
 def read_rgbd_pair(rgb_path: str | Path, depth_path: str | Path, *, png_scale: float = 1000.0) -> tuple[np.ndarray, np.ndarray]:

@@ -4,7 +4,10 @@ connections, DenseDepth's target encoding and loss), on the simulated depth set,
     python -m fastobstacle.train.depth --data DIR [DIR ...] --out python/fastobstacle/models/depth_default.onnx
 
 Each DIR holds simulated RGB PNGs and uint16 millimetre depth PNGs (``fastobstacle sim depth`` for random
-views, ``fastobstacle sim approach`` for views down the flight path). Beside the ONNX file the PyTorch weights
+views, ``fastobstacle sim approach`` for views down the flight path), or is a folder of such data sets (shards
+written by separate runs, e.g. ``sets/shard-0``, ``sets/shard-1`` from ``sim depth --seed S --out sets/shard-S``
+on several nodes): all are read in place as one set (:func:`fastobstacle.io.depth_files.find_rgbd_set`; sets
+of different image sizes are refused). Beside the ONNX file the PyTorch weights
 are saved as ``.pt``; ``--init`` starts from such a file (fine-tuning instead of training from scratch).
 
 What differs from the reference, and why: the encoder is a few depthwise-separable stages trained from
@@ -28,7 +31,7 @@ import numpy as np
 from fastobstacle._extras import require
 from fastobstacle._validate import parse_size
 from fastobstacle._onnx import write_contract
-from fastobstacle.io.depth_files import find_rgbd_pairs
+from fastobstacle.io.depth_files import find_rgbd_set
 from fastobstacle.train.contracts import depth_contract
 from fastobstacle.train.provenance import provenance
 
@@ -142,6 +145,13 @@ def densedepth_loss(pred, target, valid, l1_weight: float = 0.1):
 def train(data: Path | list[Path], out: Path, *, epochs: int = 20, batch: int = 16, lr: float = 1e-3, seed: int = 0,
           width: int = 16, val_fraction: float = 0.1, threads: int | None = None, checkpoint: bool = False,
           init: Path | None = None, input_size: tuple[int, int] = INPUT_SIZE, l1_weight: float = 0.1) -> dict:
+    folders = [Path(data)] if isinstance(data, (str, Path)) else [Path(d) for d in data]
+    # One set of every folder's pairs, read in place: shards of many workers too (before torch: bad data fails fast).
+    rgbd = find_rgbd_set(folders)
+    pairs = list(rgbd.pairs)
+    if not pairs:
+        raise SystemExit(f"no rgb/depth PNG pairs under {', '.join(str(d) for d in folders)}")
+    log.info("%d pairs in %d data set(s)", len(pairs), len(rgbd.sets))
     torch = _torch()
     from tqdm import tqdm
 
@@ -149,10 +159,6 @@ def train(data: Path | list[Path], out: Path, *, epochs: int = 20, batch: int = 
     rng = np.random.default_rng(seed)
     if threads:
         torch.set_num_threads(threads)
-    folders = [Path(data)] if isinstance(data, (str, Path)) else [Path(d) for d in data]
-    pairs = [p for d in folders for p in find_rgbd_pairs(d)]
-    if not pairs:
-        raise SystemExit(f"no rgb/depth PNG pairs under {', '.join(str(d) for d in folders)}")
     t_start = time.time()
     input_size = (int(input_size[0]), int(input_size[1]))
     if min(input_size) < 32:
@@ -241,7 +247,7 @@ def export_onnx(model, out: Path, input_size: tuple[int, int] = INPUT_SIZE) -> N
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m fastobstacle.train.depth", description=__doc__.splitlines()[0])
-    ap.add_argument("--data", type=Path, nargs="+", required=True, help="folders of RGB + depth PNG pairs")
+    ap.add_argument("--data", type=Path, nargs="+", required=True, help="folders of RGB + depth PNG pairs, or folders of such data sets (shards)")
     ap.add_argument("--input-size", type=parse_size, metavar="WxH", default=(INPUT_SIZE[1], INPUT_SIZE[0]),
                     help=f"network input, width x height (default: {INPUT_SIZE[1]}x{INPUT_SIZE[0]})")
     ap.add_argument("--l1-weight", type=float, default=0.1,

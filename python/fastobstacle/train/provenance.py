@@ -16,8 +16,26 @@ DATA_FIELDS = ("kind", "seed", "count", "splits", "views_per_scene", "views_per_
 
 def data_record(folder: str | Path) -> dict[str, Any]:
     """The generator's record of a data set folder (or of the set a split folder belongs to): the
-    :data:`DATA_FIELDS` found in its ``meta.json`` / ``calib.json``; ``{}`` when there is none."""
+    :data:`DATA_FIELDS` found in its ``meta.json`` / ``calib.json``; for a folder of data sets (shards,
+    :func:`fastobstacle.io.depth_files.data_sets`) ``{"shards": [each shard's record and its "shard" name]}``;
+    ``{}`` when there is none."""
     d = Path(folder)
+    rec = _own_record(d)
+    if rec or not d.is_dir():
+        return rec
+    from fastobstacle.errors import InvalidInputError
+    from fastobstacle.io.depth_files import data_sets
+
+    try:
+        shards = data_sets(d)
+    except InvalidInputError:
+        return {}
+    if shards == [d]:
+        return {}
+    return {"shards": [{"shard": s.relative_to(d).as_posix(), **_own_record(s)} for s in shards]}
+
+
+def _own_record(d: Path) -> dict[str, Any]:
     for base in (d, d.parent):
         for name in ("meta.json", "calib.json"):
             f = base / name
