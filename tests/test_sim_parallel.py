@@ -151,6 +151,7 @@ def test_resume_renders_only_the_missing_items_and_writes_the_same_bytes(serial_
         WRITERS["depth"](datasets, out, progress=stop_after_two_items)
     assert not (out / "meta.json").exists() and not (out / "train" / "frames.jsonl").exists()  # written at the end
     assert sorted(p.name for p in (out / ".items").iterdir()) == ["000000.json", "000001.json", "run.json"]
+    (out / "val" / "rgb" / ".000000.png.k1l2.tmp").write_bytes(b"half a PNG")   # a worker killed mid-write
     renders = _count_renders(monkeypatch)
     views: list[int] = []
     WRITERS["depth"](datasets, out, progress=views.append)

@@ -35,6 +35,7 @@ import io
 import json
 import logging
 import math
+import os
 import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
@@ -154,8 +155,28 @@ def _run(fn: Callable[[Any], Any], items: Sequence[Any], *, ckpt: Checkpoint, ru
         if progress:
             progress(views(result))
 
-    run_items(fn, [items[k] for k in todo], runner=runner, on_result=finished)
+    _remove_temporaries(ckpt.folder.parent)
+    if runner is None or runner.kind == "serial":
+        run_items(fn, [items[k] for k in todo], runner=runner, on_result=finished)
+    else:
+        run_items(_in_worker, [(fn, items[k]) for k in todo], runner=runner, on_result=finished)
     return results
+
+
+def _in_worker(job: tuple[Callable[[Any], Any], Any]) -> Any:
+    """``fn(item)`` in a worker that runs one item per CPU: Mesa's software rasteriser (llvmpipe) then draws on
+    one thread instead of one per core (unless ``LP_NUM_THREADS`` says otherwise); the bytes are the same."""
+    os.environ.setdefault("LP_NUM_THREADS", "1")
+    fn, item = job
+    return fn(item)
+
+
+def _remove_temporaries(out: Path) -> None:
+    """Removes the temporary files (``.NAME.*.tmp``, :func:`fastobstacle.parallel.atomic_write_bytes`) that a
+    worker killed mid-write left in ``out``, so a resumed set holds the files of an uninterrupted one."""
+    for p in out.rglob(".*.tmp"):
+        if p.is_file():
+            p.unlink(missing_ok=True)
 
 
 # ------------------------------------------------------------------------------------------------ depth set
