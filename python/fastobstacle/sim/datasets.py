@@ -159,16 +159,26 @@ def _run(fn: Callable[[Any], Any], items: Sequence[Any], *, ckpt: Checkpoint, ru
     if runner is None or runner.kind == "serial":
         run_items(fn, [items[k] for k in todo], runner=runner, on_result=finished)
     else:
-        run_items(_in_worker, [(fn, items[k]) for k in todo], runner=runner, on_result=finished)
+        run_items(_in_worker, [_Job(fn, items[k]) for k in todo], runner=runner, on_result=finished)
     return results
 
 
-def _in_worker(job: tuple[Callable[[Any], Any], Any]) -> Any:
-    """``fn(item)`` in a worker that runs one item per CPU: Mesa's software rasteriser (llvmpipe) then draws on
-    one thread instead of one per core (unless ``LP_NUM_THREADS`` says otherwise); the bytes are the same."""
+@dataclass(frozen=True)
+class _Job:
+    """An item and its function, for a worker; shown as the item (in ``ItemFailedError``)."""
+
+    fn: Callable[[Any], Any]
+    item: Any
+
+    def __repr__(self) -> str:
+        return repr(self.item)
+
+
+def _in_worker(job: _Job) -> Any:
+    """``job.fn(job.item)`` in a worker that runs one item per CPU: Mesa's software rasteriser (llvmpipe) then
+    draws on one thread instead of one per core (unless ``LP_NUM_THREADS`` says otherwise); the bytes are the same."""
     os.environ.setdefault("LP_NUM_THREADS", "1")
-    fn, item = job
-    return fn(item)
+    return job.fn(job.item)
 
 
 def _remove_temporaries(out: Path) -> None:
