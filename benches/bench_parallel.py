@@ -8,9 +8,11 @@ times printed with the speed-up over the single process:
   ``--threads`` threads (default 2, the command's default: both cores); each worker of the parallel runs uses 1.
 - ``sim approach``: ``--views`` RGB + depth views down SPEC §8's flight paths (MuJoCo renders on one thread).
 
-Ray's time includes starting the local cluster (a few seconds) unless ``--warm-ray``. Usage::
+Ray is timed twice: *cold*, with the start of a local cluster added (measured once, before the first job), and
+*warm*, the same work again on the running cluster (its workers up, models loaded): what each further item of
+a long run costs. Usage::
 
-    python benches/bench_parallel.py [--flights 8] [--views 48] [--warm-ray]
+    python benches/bench_parallel.py [--flights 8] [--views 400]
 """
 
 from __future__ import annotations
@@ -64,33 +66,35 @@ def approach_job(n: int, scratch: Path):
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--flights", type=int, default=8, help="flights of eval flights (default: %(default)s)")
-    ap.add_argument("--views", type=int, default=48, help="views of sim approach (default: %(default)s)")
+    ap.add_argument("--views", type=int, default=400, help="views of sim approach (default: %(default)s)")
     ap.add_argument("--threads", type=int, default=2, help="onnxruntime threads of the single process (default: %(default)s)")
-    ap.add_argument("--warm-ray", action="store_true", help="start the Ray cluster before timing")
     args = ap.parse_args()
     print(machine())
     ray_runner = Runner(workers=2, ray="local")
+    t0 = time.perf_counter()
+    with ray_session(ray_runner):
+        pass
+    started = time.perf_counter() - t0   # what starting a local cluster costs, added to the cold row
     with tempfile.TemporaryDirectory() as tmp:
         jobs = [flights_job(args.flights, args.threads), approach_job(args.views, Path(tmp))]
         for run, title, unit, count in jobs:
             print(f"\n{title}")
             rows = []
-            for name, runner in [("one process", Runner()), ("--workers 2", Runner(workers=2)), ("--ray (local, 2 CPUs)", ray_runner)]:
-                if runner.kind == "ray" and args.warm_ray:
-                    with ray_session(runner):
-                        run(runner)   # warm: the cluster and its workers are up, models loaded
-                        t0 = time.perf_counter()
-                        result = run(runner)
-                        wall = time.perf_counter() - t0
-                else:
-                    t0 = time.perf_counter()
-                    result = run(runner)
-                    wall = time.perf_counter() - t0
-                rows.append((name, wall, result))
+            for name, runner in [("one process", Runner()), ("--workers 2", Runner(workers=2))]:
+                t0 = time.perf_counter()
+                result = run(runner)
+                rows.append((name, time.perf_counter() - t0, result))
+            with ray_session(ray_runner):   # started outside the timing: the cold row adds the start measured above
+                t0 = time.perf_counter()
+                result = run(ray_runner)
+                rows.append(("--ray, cold (local, 2 CPUs)", time.perf_counter() - t0 + started, result))
+                t0 = time.perf_counter()
+                result = run(ray_runner)
+                rows.append(("--ray, warm (cluster up)", time.perf_counter() - t0, result))
             base = rows[0][1]
             for name, wall, result in rows:
                 same = "same result" if result == rows[0][2] else "DIFFERENT RESULT"
-                print(f"  {name:24s} {wall:7.1f} s  {1e3 * wall / count:8.0f} ms/{unit}  {base / wall:4.2f}x  {same}")
+                print(f"  {name:28s} {wall:7.1f} s  {1e3 * wall / count:8.0f} ms/{unit}  {base / wall:4.2f}x  {same}")
 
 
 if __name__ == "__main__":
