@@ -97,3 +97,50 @@ def test_eval_flights_does_not_import_the_runtime():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]"
+
+
+def test_the_causal_rule_confirms_only_from_the_past():
+    t = np.arange(40) * 0.1
+    gt = np.zeros(40, bool)
+    gt[20:30] = True
+    hit = gt.copy()
+    # confirmed 0.5 s after the raw decision turns: still overlapping the collision with the 0.5 s slack
+    assert ef.verdict(t, gt, hit, rule="causal")[0] == "correct"
+    late = np.zeros(40, bool)
+    late[27:30] = True                            # 0.3 s of raw obstacle, late in the collision:
+    assert ef.verdict(t, gt, late, rule="causal")[0] == "fn"   # the online rule never confirms it
+    spike = np.zeros(40, bool)
+    spike[2:8] = True                             # 0.6 s of obstacle where there is none
+    assert ef.verdict(t, np.zeros(40, bool), spike, rule="causal")[0] == "fp"
+    short = np.zeros(40, bool)
+    short[2:6] = True                             # 0.4 s: never confirmed
+    assert ef.verdict(t, np.zeros(40, bool), short, rule="causal")[0] == "correct"
+    # decisions at their own (later, fewer) times
+    dec_t = t[::2] + 0.035
+    assert ef.verdict(t, gt, hit[::2], decision_times=dec_t, rule="causal")[0] == "correct"
+    with pytest.raises(InvalidInputError, match="rule"):
+        ef.verdict(t, gt, hit, rule="magic")
+
+
+def test_reported_speed_is_the_last_state_packet_in_whole_decimetres():
+    from fastobstacle.sim.datasets import Trajectory
+
+    tr = Trajectory(times=(0.0, 10.0), positions=((0, 0, 1), (3.4, 0, 1)), yaws=(0.0, 0.0))   # 0.34 m/s
+    assert ef.reported_speed(tr, 1.07) == pytest.approx(0.3)
+    accel = Trajectory(times=(0.0, 1.0, 2.0), positions=((0, 0, 1), (0.0, 0, 1), (0.5, 0, 1)), yaws=(0.0, 0.0, 0.0))
+    # at t = 1.19 the newest packet is from t = 1.1 (0.5 m/s reached only after t = 1)
+    assert ef.reported_speed(accel, 1.19) == ef.reported_speed(accel, 1.1)
+    assert ef.reported_speed(accel, 0.5) == 0.0
+
+
+def test_frames_arriving_while_the_perception_is_busy_are_dropped():
+    spec = ef.FlightSpec(*ef.flight_plan(limit=1)[0], modes=("oracle-center",), fps=10.0, width=160, height=120,
+                         latency_s=0.15)
+    r = ef.run_flight(spec)
+    assert r["decisions"] == pytest.approx(r["frames"] / 2, abs=1)       # every other frame at 150 ms a decision
+    r0 = ef.run_flight(ef.FlightSpec(*ef.flight_plan(limit=1)[0], modes=("oracle-center",), fps=10.0, width=160,
+                                     height=120, latency_s=0.035))
+    assert r0["decisions"] == r0["frames"]
+    off = ef.run_flight(ef.FlightSpec(*ef.flight_plan(limit=1)[0], modes=("oracle-center",), fps=10.0, width=160,
+                                      height=120, rule="offline", latency_s=0.15))
+    assert off["decisions"] == off["frames"]

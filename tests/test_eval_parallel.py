@@ -22,7 +22,7 @@ needs_sim = pytest.mark.skipif(importlib.util.find_spec("mujoco") is None, reaso
 
 #: The flights every runner must agree on: the first three of the plan, rendered small and slowly.
 PLAN_LIMIT = 3
-FLIGHT_KW = dict(modes=("model-path", "model+motion-path", "oracle-center", "oracle-reference"), fps=2.0, width=160,
+FLIGHT_KW = dict(rule="offline", modes=("model-path", "model+motion-path", "oracle-center", "oracle-reference"), fps=2.0, width=160,
                  height=120)
 #: What `evaluate_flights` gave for them before it ran on the runner (threads=1): the verdict rules are unchanged.
 #: (category, index, seed, mode, frames, potential_collision, verdict, missed, false, gt_events, detected_events)

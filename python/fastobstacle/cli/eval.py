@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fastobstacle.cli._args import (add_runner_args, existing_dir, existing_file, fraction, parse_size, positive_float,
+from fastobstacle.cli._args import (add_runner_args, existing_dir, existing_file, fraction, non_negative_float, parse_size, positive_float,
                                     positive_int)
 from fastobstacle.errors import InvalidInputError
 
@@ -121,8 +121,10 @@ def cmd_flights(args: argparse.Namespace) -> int:
     with tqdm(total=len(plan), desc="eval flights", unit="flight") as bar:
         res = ef.evaluate_flights(plan, modes=modes, fps=args.fps, width=args.size[0], height=args.size[1],
                                   threads=args.threads, runner=runner, progress=bar.update, json_path=args.json,
-                                  restart=args.restart)
+                                  restart=args.restart, rule=args.rule, latency_s=args.latency_ms / 1e3)
     print(ef.format_tables(res))
+    print(f"rule: {res['rule']}" + (f" (online debouncer, decisions {args.latency_ms:g} ms after capture, Tello-reported speed)"
+                                    if res["rule"] == "causal" else " (offline debouncing, true speed)"))
     t = res["timing_s"]
     print(f"{res['flights']} flights, {res['frames']} frames, {t['wall']} s on {runner.describe()}"
           + (f" ({t['per_frame_ms']} ms per frame)" if t["timed_flights"] == res["flights"] else
@@ -153,7 +155,7 @@ def _cmd_sweep(args: argparse.Namespace, runner, counts: dict[str, int]) -> int:
         seeds = (args.seed,)
     plan = es.plan_sweep(grid, seeds, source=args.source or es.DEFAULT_SOURCE, counts=counts, limit=args.limit,
                          fps=args.fps, width=args.size[0], height=args.size[1], threads=args.threads,
-                         select_seeds=select, report_seeds=report)
+                         select_seeds=select, report_seeds=report, rule=args.rule)
     with tqdm(total=plan.n_items, desc="eval flights --sweep", unit="flight") as bar:
         res = es.run_sweep(plan, runner=runner, on_result=lambda i, r: bar.update(1))
     print(es.format_sweep(res))
@@ -257,6 +259,11 @@ def add_parsers(sub: argparse._SubParsersAction, common: argparse.ArgumentParser
     efl.add_argument("--threads", type=positive_int, default=None,
                      help="onnxruntime threads of the depth model in each process: per worker with --workers or --ray "
                           "(default: 2 in this process, 1 per worker)")
+    efl.add_argument("--rule", choices=("causal", "offline"), default="causal",
+                     help="causal: judged as flown (online debouncer, latency, dropped frames, vgx in dm/s at 10 Hz); "
+                          "offline: the whole flight debounced at once, true speed (default: %(default)s)")
+    efl.add_argument("--latency-ms", type=non_negative_float, default=35.0,
+                     help="causal rule: capture → decision time; frames arriving meanwhile are dropped (default: %(default)s)")
     efl.add_argument("--json", type=Path, default=None,
                      help="write the results (tables and every verdict) as JSON; without --sweep it is rewritten after "
                           "every flight (\"complete\": false until the last), and a run with the same arguments and "

@@ -6,11 +6,20 @@ Flights come from :func:`fastobstacle.sim.make_flight` in SPEC §8's counts — 
 them. Each is rendered frame by frame along its trajectory (no UDP: this is offline) with the ground truth of
 :func:`fastobstacle.sim.corridor` (an obstacle in the 0.6 × 0.4 m corridor within 1.5 m).
 
-Every mode turns each frame into a raw decision; :func:`fastobstacle.obstacles.debounce.debounce_events` applies the
-0.5 s rule; then one verdict per flight, as in the paper: *correct* only if every potential collision (every
+Every mode turns each frame into a raw decision and the 0.5 s rule confirms it; then one verdict per flight,
+as in the paper: *correct* only if every potential collision (every
 run of ground-truth frames) was flagged — a detection event overlapping it, give or take ``tolerance_s`` —
 and nothing was falsely flagged (a detection event overlapping no ground-truth run, with the same slack). A
 flight with a missed collision is a false negative (FN), else one with a false event a false positive (FP).
+
+**As in flight** (the default, ``rule="causal"``): the rule is the online
+:class:`~fastobstacle.obstacles.debounce.Debouncer` the pipeline flies with (it sees only the past), each
+decision comes ``latency_s`` after its frame's capture (the pipeline's measured perception time, 35 ms by
+default), frames that arrive while the perception is still busy are dropped as the pipeline's one-slot mailbox
+drops them, and the motion cue gets the speed as the Tello reports it: ``vgx`` in whole dm/s from a 10 Hz
+state stream (the last packet's value, not the true speed now). ``rule="offline"`` is the earlier, kinder
+reading: :func:`~fastobstacle.obstacles.debounce.debounce_events` over the whole flight (it also sees the
+future), no latency, no drops, the true speed.
 
 Modes: ``model-<preset>`` = RGB → the shipped depth model → Algorithm 1 with that preset;
 ``model+motion-<preset>`` = that, or the motion-parallax cue (:mod:`fastobstacle.parallax`, fed the
@@ -74,14 +83,34 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(d[::2], d[1::2]))
 
 
+RULES = ("causal", "offline")
+#: The Tello's state stream: packets per second, and ``vgx`` in whole decimetres per second.
+STATE_HZ = 10.0
+
+
 def verdict(times: np.ndarray, gt: np.ndarray, raw: np.ndarray, *, min_duration: float = 0.5,
-            tolerance_s: float = 0.5) -> tuple[str, int, int, int, int]:
-    """``(verdict, missed, false, gt_events, detected_events)`` of one flight (module docstring)."""
+            tolerance_s: float = 0.5, decision_times: np.ndarray | None = None,
+            rule: str = "offline") -> tuple[str, int, int, int, int]:
+    """``(verdict, missed, false, gt_events, detected_events)`` of one flight (module docstring). ``times`` and
+    ``gt`` cover every frame; ``raw`` holds the decisions made at ``decision_times`` (default: ``times``, one
+    per frame). ``rule="causal"`` confirms them with the online Debouncer, ``"offline"`` with
+    :func:`debounce_events`."""
+    from fastobstacle.obstacles.debounce import DebounceConfig, Debouncer
+
     times = np.asarray(times, float)
-    det = debounce_events(times, raw, min_duration)
-    dt = float(np.median(np.diff(times))) if times.size > 1 else 0.0
-    spans = lambda runs: [(times[a], times[b - 1] + dt) for a, b in runs]   # noqa: E731
-    g, d = spans(_runs(gt)), spans(_runs(det))
+    dtimes = times if decision_times is None else np.asarray(decision_times, float)
+    raw = np.asarray(raw, bool)
+    if rule == "causal":
+        deb = Debouncer(DebounceConfig(on_after_s=min_duration, off_after_s=min_duration))
+        det = np.array([deb.update(bool(r), float(t)) for r, t in zip(raw, dtimes)], bool)
+    elif rule == "offline":
+        det = debounce_events(dtimes, raw, min_duration)
+    else:
+        raise InvalidInputError(f"rule: expected one of {RULES}, got {rule!r}")
+    step = lambda ts: float(np.median(np.diff(ts))) if ts.size > 1 else 0.0  # noqa: E731
+    dt, ddt = step(times), step(dtimes)
+    g = [(times[a], times[b - 1] + dt) for a, b in _runs(gt)]
+    d = [(dtimes[a], dtimes[b - 1] + ddt) for a, b in _runs(det)]
     overlaps = lambda s, others: any(s[0] - tolerance_s <= o[1] and o[0] <= s[1] + tolerance_s for o in others)  # noqa: E731
     missed = sum(not overlaps(s, d) for s in g)
     false = sum(not overlaps(s, g) for s in d)
@@ -137,6 +166,10 @@ class FlightSpec:
     threads: int = 2
     #: ``(field, value)`` pairs of :data:`OVERRIDABLE`, applied to every mode's preset.
     overrides: tuple[tuple[str, float], ...] = ()
+    #: ``"causal"`` (as in flight) or ``"offline"`` (module docstring).
+    rule: str = "causal"
+    #: Seconds from a frame's capture to its decision (causal rule): frames arriving meanwhile are dropped.
+    latency_s: float = 0.035
 
     @property
     def key(self) -> tuple[str, int, int]:
@@ -199,21 +232,29 @@ def run_flight(spec: FlightSpec) -> dict:
     t_render = t_model = t_alg = t_motion = 0.0
     flight = sim.make_flight(spec.category, spec.seed, clearance=spec.corridor_distance)
     parallax = MotionParallax(ParallaxConfig(stop_distance=spec.stop_distance), camera=camera.pinhole()) if motion else None
-    times, gt = [], []
+    causal = spec.rule == "causal"
+    times, gt, decided = [], [], []
     raw: dict[str, list[bool]] = {m: [] for m in modes}
+    busy_until = -math.inf
     a = time.perf_counter()
     for t, frame, label in sim.fly(flight, camera, fps=spec.fps, corridor_distance=spec.corridor_distance):
         b = time.perf_counter()
         t_render += b - a
         times.append(t)
         gt.append(label.obstacle)
+        if causal and t < busy_until - 1e-9:
+            a = time.perf_counter()
+            continue   # the perception is still busy with an earlier frame: the mailbox drops this one
+        busy_until = t + (spec.latency_s if causal else 0.0)
+        decided.append(busy_until)
         depth_model = None
         if model is not None:
             d = model.predict(frame.rgb, color="rgb").depth
             depth_model = d if d.shape == (240, 320) else _resize(d)
         c = time.perf_counter()
         t_model += c - b
-        moving = parallax.update(frame.rgb, speed_mps=_forward_speed(flight.trajectory, t), t=t).obstacle if parallax else False
+        speed = reported_speed(flight.trajectory, t) if causal else _forward_speed(flight.trajectory, t)
+        moving = parallax.update(frame.rgb, speed_mps=speed, t=t).obstacle if parallax else False
         c2 = time.perf_counter()
         t_motion += c2 - c
         depth_true = np.where(np.isfinite(frame.depth), frame.depth, 60.0).astype(np.float32)
@@ -231,9 +272,9 @@ def run_flight(spec: FlightSpec) -> dict:
     tt, gg = np.asarray(times), np.asarray(gt, bool)
     verdicts = []
     for m in modes:
-        v, missed, false, ng, nd = verdict(tt, gg, np.asarray(raw[m], bool))
+        v, missed, false, ng, nd = verdict(tt, gg, np.asarray(raw[m], bool), decision_times=np.asarray(decided), rule=spec.rule)
         verdicts.append(FlightVerdict(spec.category, spec.index, spec.seed, m, len(tt), bool(gg.any()), v, missed, false, ng, nd))
-    return {"key": spec.key, "verdicts": verdicts, "frames": len(tt),
+    return {"key": spec.key, "verdicts": verdicts, "frames": len(tt), "decisions": len(decided),
             "timing_s": {"render_and_labels": t_render, "depth_model": t_model, "algorithm1_all_modes": t_alg,
                          "motion_cue": t_motion}}
 
@@ -247,8 +288,13 @@ def evaluate_flights(plan: list[tuple[str, int, int]], *, modes: tuple[str, ...]
                      width: int = 320, height: int = 240, corridor_distance: float = 1.5, stop_distance: float = 1.5,
                      threads: int | None = None, overrides: dict | None = None, runner: Runner | None = None,
                      on_flight: Callable[[dict], object] | None = None, progress: Callable[[int], object] | None = None,
-                     json_path: str | Path | None = None, restart: bool = False) -> dict:
+                     json_path: str | Path | None = None, restart: bool = False, rule: str = "causal",
+                     latency_s: float = 0.035) -> dict:
     """Runs every mode over every flight of ``plan``; returns per-flight verdicts, confusion tables and timings.
+
+    ``rule``: ``"causal"`` judges each flight as the pipeline flies it (the online debouncer, decisions
+    ``latency_s`` after capture with the frames that arrive meanwhile dropped, the speed as the Tello reports
+    it); ``"offline"`` is the earlier reading (module docstring).
 
     Each flight is an item of :func:`fastobstacle.parallel.run_items` (:func:`run_flight`), run where ``runner``
     says; the result is assembled in plan order, so everything but ``timing_s`` is the same whatever the runner
@@ -267,6 +313,9 @@ def evaluate_flights(plan: list[tuple[str, int, int]], *, modes: tuple[str, ...]
     modes = tuple(modes)
     check_modes(modes)
     check_number(fps, "fps", min=0, min_open=True)
+    if rule not in RULES:
+        raise InvalidInputError(f"rule: expected one of {RULES}, got {rule!r}")
+    check_number(latency_s, "latency_s", min=0)
     extra = tuple(sorted(dict(overrides or {}).items()))
     for preset in {_source_of(m)[1] for m in modes}:
         flight_config(preset, stop_distance=stop_distance, overrides=extra)   # names a bad override or value
@@ -275,7 +324,8 @@ def evaluate_flights(plan: list[tuple[str, int, int]], *, modes: tuple[str, ...]
     check_int(threads, "threads", min=1)
     plan = [(str(c), int(i), int(s)) for c, i, s in plan]
     arguments = {"plan": [list(k) for k in plan], "modes": list(modes), "fps": fps, "camera": [width, height],
-                 "corridor_distance_m": corridor_distance, "stop_distance_m": stop_distance, "overrides": dict(extra)}
+                 "corridor_distance_m": corridor_distance, "stop_distance_m": stop_distance, "overrides": dict(extra),
+                 "rule": rule, "latency_s": latency_s if rule == "causal" else 0.0}
     done: dict[tuple[str, int, int], list[FlightVerdict]] = {}
     if json_path is not None and not restart:
         before = _resume(Path(json_path), arguments, modes)
@@ -283,7 +333,8 @@ def evaluate_flights(plan: list[tuple[str, int, int]], *, modes: tuple[str, ...]
     if done and progress:
         progress(len(done))
     todo = [k for k in plan if k not in done]
-    specs = [FlightSpec(c, i, s, modes, fps, width, height, corridor_distance, stop_distance, threads, extra) for c, i, s in todo]
+    specs = [FlightSpec(c, i, s, modes, fps, width, height, corridor_distance, stop_distance, threads, extra, rule, latency_s)
+             for c, i, s in todo]
     timing = dict.fromkeys(("render_and_labels", "depth_model", "algorithm1_all_modes", "motion_cue"), 0.0)
     n_timed = [0, 0]   # flights and frames run this time
     t0 = time.perf_counter()
@@ -295,7 +346,7 @@ def evaluate_flights(plan: list[tuple[str, int, int]], *, modes: tuple[str, ...]
         wall = time.perf_counter() - t0
         return {"flights": len(by_key), "frames": frames, "fps": fps, "camera": [width, height],
                 "corridor_distance_m": corridor_distance, "stop_distance_m": stop_distance, "modes": list(modes),
-                "overrides": dict(extra),
+                "overrides": dict(extra), "rule": rule, "latency_s": arguments["latency_s"],
                 "tables": {m: confusion([v for v in verdicts if v.mode == m]) for m in modes},
                 "paper": PAPER,
                 "timing_s": {"wall": round(wall, 1), **{k: round(v, 1) for k, v in timing.items()},
@@ -370,6 +421,13 @@ def _forward_speed(trajectory, t: float, dt: float = 0.05) -> float:
     span = (t + dt) - max(t - dt, 0.0)
     v = (np.asarray(p1) - np.asarray(p0)) / span
     return float(v[0] * math.cos(yaw) + v[1] * math.sin(yaw))
+
+
+def reported_speed(trajectory, t: float, *, state_hz: float = STATE_HZ) -> float:
+    """What the Tello's state says of the forward speed at ``t``: the value of the newest 10 Hz packet (sent at
+    ``floor(t · state_hz) / state_hz``), in whole dm/s (``vgx``), as m/s."""
+    sent = math.floor(t * state_hz + 1e-9) / state_hz
+    return round(10.0 * _forward_speed(trajectory, sent)) / 10.0
 
 
 def _resize(d: np.ndarray) -> np.ndarray:

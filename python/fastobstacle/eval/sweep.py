@@ -27,7 +27,7 @@ import numpy as np
 from fastobstacle._core import InvalidInputError
 from fastobstacle._report import format_table
 from fastobstacle._validate import check_int, check_number
-from fastobstacle.eval.flights import (COUNTS, OVERRIDABLE, SOURCES, FlightSpec, confusion, default_threads, flight_config,
+from fastobstacle.eval.flights import (COUNTS, OVERRIDABLE, RULES, SOURCES, FlightSpec, confusion, default_threads, flight_config,
                                        flight_plan, run_flight)
 from fastobstacle.obstacles.config import PRESETS
 from fastobstacle.parallel import Runner, run_items
@@ -212,6 +212,8 @@ class SweepPlan:
     width: int
     height: int
     threads: int | None
+    #: ``"causal"`` (as in flight) or ``"offline"``: :func:`~fastobstacle.eval.flights.evaluate_flights`'s rule.
+    rule: str = "causal"
 
     @property
     def n_items(self) -> int:
@@ -221,7 +223,7 @@ class SweepPlan:
 def plan_sweep(grid: Sweep, seeds: Sequence[int], *, source: str = DEFAULT_SOURCE, counts: dict[str, int] | None = None,
                limit: int | None = None, fps: float = 10.0, width: int = 320, height: int = 240,
                threads: int | None = None, select_seeds: Sequence[int] | None = None,
-               report_seeds: Sequence[int] | None = None) -> SweepPlan:
+               report_seeds: Sequence[int] | None = None, rule: str = "causal") -> SweepPlan:
     """Checks everything and lays the sweep out; nothing runs yet. ``counts``, ``limit``: each seed's flight plan
     (:func:`~fastobstacle.eval.flights.flight_plan`); ``threads``: onnxruntime threads per process (default
     :func:`~fastobstacle.eval.flights.default_threads` of the runner)."""
@@ -235,7 +237,9 @@ def plan_sweep(grid: Sweep, seeds: Sequence[int], *, source: str = DEFAULT_SOURC
     plans = {s: flight_plan(dict(COUNTS if counts is None else counts), seed=s, limit=limit) for s in seeds}
     if not any(plans.values()):
         raise InvalidInputError("sweep: the flight plan is empty (counts all 0)")
-    return SweepPlan(grid, seeds, sel, rep, source, plans, fps, width, height, threads)
+    if rule not in RULES:
+        raise InvalidInputError(f"rule: expected one of {RULES}, got {rule!r}")
+    return SweepPlan(grid, seeds, sel, rep, source, plans, fps, width, height, threads, rule)
 
 
 def run_sweep(plan: SweepPlan, *, runner: Runner | None = None,
@@ -253,7 +257,7 @@ def run_sweep(plan: SweepPlan, *, runner: Runner | None = None,
         for seed in plan.seeds:
             for c, i, s in plan.plans[seed]:
                 specs.append(FlightSpec(c, i, s, (mode,), plan.fps, plan.width, plan.height, float(cell["corridor"]),
-                                        float(cell["stop_distance"]), threads, _overrides(cell)))
+                                        float(cell["stop_distance"]), threads, _overrides(cell), plan.rule))
                 where.append((k, seed))
     t0 = time.perf_counter()
     results = run_items(run_flight, specs, runner=runner, on_result=on_result)
@@ -270,7 +274,7 @@ def run_sweep(plan: SweepPlan, *, runner: Runner | None = None,
     out["best"]["cell"] = cells[out["best"]["index"]]
     return {"source": plan.source, "fields": {n: list(v) for n, v in plan.grid.fields}, "seeds": list(plan.seeds),
             "flights_per_seed": {str(s): len(p) for s, p in plan.plans.items()}, "fps": plan.fps,
-            "camera": [plan.width, plan.height], **out, "items": len(specs),
+            "camera": [plan.width, plan.height], "rule": plan.rule, **out, "items": len(specs),
             "timing_s": {"wall": round(wall, 1), "threads_per_process": threads},
             "verdicts": [{"cell": k, "plan_seed": seed, **v.__dict__}
                          for k in range(len(cells)) for seed in plan.seeds for v in verdicts[(k, seed)]]}
