@@ -150,7 +150,12 @@ def test_safety_policy_video_and_link_loss_and_land_once():
     rc, st = p.filter((0, 50, 0, 0), obstacle=False, video_age_s=0, link_alive=False, now=1)
     assert rc is None and st == "link_lost"          # land, once
     rc, st = p.filter((0, 50, 0, 0), obstacle=False, video_age_s=0, link_alive=True, now=2)
-    assert rc == (0, 0, 0, 0) and st == "landed"     # and it stays down whatever the pilot wants
+    # Landing, whatever the pilot wants: no rc goes out (None: land, which the pipeline sends only once) …
+    assert rc is None and st == "landing"
+    p.landing("land_unconfirmed")                    # … until the controller says how the landing ended
+    assert p.filter((0, 50, 0, 0), obstacle=False, video_age_s=0, link_alive=True, now=3) == (None, "land_unconfirmed")
+    p.landing("landed")
+    assert p.filter((0, 50, 0, 0), obstacle=True, video_age_s=9, link_alive=True, now=4) == (None, "landed")
     p = SafetyPolicy(SafetyConfig(enabled=False))
     assert p.filter((0, 50, 0, 0), obstacle=True, video_age_s=9, link_alive=False, now=0) == ((0, 50, 0, 0), "disabled")
 

@@ -328,6 +328,10 @@ class RunResult:
         return asdict(self)
 
 
+#: Safety states in which a still drone counts as stopped by the policy.
+STOPPED_STATES = ("obstacle", "video_lost", "link_lost", "fault", "landing", "landed", "land_unconfirmed")
+
+
 class SimSession:
     """FakeTello + TelloLink (the real djitellopy) + :class:`SimHooks`, shared by a series of runs (the video
     stream and the decoder stay up; each run swaps the scene and puts the drone at its start)."""
@@ -428,7 +432,7 @@ class SimSession:
                 if len(self.fake.collisions) > n0:
                     outcome = "collision"
                     break
-                if safety and pipe.state in ("obstacle", "video_lost", "link_lost", "landed") and speed < cfg.still_mps:
+                if safety and pipe.state in STOPPED_STATES and speed < cfg.still_mps:
                     still_since = t if still_since is None else still_since
                     if t - still_since >= cfg.settle_s:
                         outcome = "stopped"
@@ -439,7 +443,7 @@ class SimSession:
                     break
         finally:
             stats = pipe.stop()
-            self.link.hover()
+            controller.hover()   # not while landing: an rc would reset the drone's own auto-land
             controller.join()
         k = self.fake.kinematics()
         if outcome == "collision":

@@ -122,7 +122,7 @@ def fly_tello(*, out: Path, preset: str = "path", stop_distance: float = 1.5, sa
             t0 = time.monotonic()
             while True:
                 if headless:
-                    if time.monotonic() - t0 >= duration_s or pipe.state == "landed":
+                    if time.monotonic() - t0 >= duration_s or pipe.state in ("landed", "land_unconfirmed"):
                         break
                     time.sleep(0.05)
                     continue

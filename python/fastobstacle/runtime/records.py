@@ -34,21 +34,28 @@ class StateLine(TypedDict):
 
     type: Literal["state"]
     t: float
-    #: ``ok``, ``obstacle``, ``video_lost``, ``link_lost``, ``landed`` or ``disabled``.
+    #: ``ok``, ``obstacle``, ``video_lost``, ``link_lost``, ``fault``, ``landing``, ``landed``,
+    #: ``land_unconfirmed`` or ``disabled`` (:mod:`fastobstacle.runtime.pipeline.safety`).
     state: str
-    #: The rc command ``[lr, fb, ud, yaw]``; None when ``land`` was sent instead.
+    #: The rc command ``[lr, fb, ud, yaw]``; None when ``land`` was sent instead, or nothing (landing).
     rc: list[int] | None
     land: bool
 
 
 class ErrorLine(TypedDict):
-    """``perceive`` raised (or returned something other than a Perception) on frame ``seq``."""
+    """An exception in one of the pipeline's threads, or the watchdog's verdict on one: ``perceive`` raised
+    (or returned something other than a Perception) on frame ``seq``; or the pilot, the debouncer, a callback,
+    the controller or the frame source raised; or a thread died or stalled."""
 
     type: Literal["error"]
+    #: ``capture``, ``perception``, ``control`` or ``watchdog`` (the thread it happened in).
+    thread: str
+    #: The frame (perceive errors); −1 for the others.
     seq: int
-    #: When perception started on the frame.
+    #: When perception started on the frame; when the error was caught for the others.
     t: float
-    #: ``"ExceptionType: message"``.
+    #: ``"ExceptionType: message"`` for perceive; ``"what: ExceptionType: message"`` for the others
+    #: (``what``: ``pilot``, ``perception pass``, ``callback 'record'``, ``frame source``, ``watchdog`` …).
     error: str
 
 

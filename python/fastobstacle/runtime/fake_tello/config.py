@@ -32,12 +32,27 @@ class Faults:
     reply_delay_s: float = 0.0
     #: No video datagrams while True; the stream resumes with a key frame.
     video_frozen: bool = False
+    #: Command words (``"land"``, ``"takeoff"``, ``"battery?"``, …) whose replies are dropped: the command
+    #: is carried out, its reply never comes.
+    drop_replies_to: tuple[str, ...] = ()
+    #: Command words answered ``error`` at once and not carried out.
+    error_replies_to: tuple[str, ...] = ()
+    #: The link is down: nothing that arrives is carried out or answered (it is still logged in
+    #: :attr:`FakeTello.received`, as what the client sent), and no state or video goes out. The drone's
+    #: own auto-land (``auto_land_s`` without a command reaching it) then takes over.
+    link_down: bool = False
 
     def __post_init__(self) -> None:
         for name in ("reply_loss", "state_loss"):
             check_probability(getattr(self, name), name)
         check_positive(self.reply_delay_s, "reply_delay_s", allow_zero=True)
         check_bool(self.video_frozen, "video_frozen")
+        check_bool(self.link_down, "link_down")
+        for name in ("drop_replies_to", "error_replies_to"):
+            words = getattr(self, name)
+            if isinstance(words, str) or not all(isinstance(w, str) for w in words):
+                raise TypeError(f"{name}: expected a tuple of command words, got {words!r}")
+            object.__setattr__(self, name, tuple(words))
 
 
 @dataclass(frozen=True)

@@ -37,6 +37,8 @@ class _Counters:
     rc_rejected: int = 0
     keepalives: int = 0
     auto_landings: int = 0
+    #: Datagrams that arrived while ``Faults.link_down``.
+    ignored: int = 0
     by_command: dict = field(default_factory=dict)
 
 
@@ -191,7 +193,7 @@ class FakeTello:
         self._battery = float(cfg.battery_start)
         self._motor_time = 0.0
         self._last_command = time.monotonic()
-        self._deferred: tuple[str, tuple[str, int]] | None = None   # (mode awaited, reply address)
+        self._deferred: tuple[str, tuple[str, int], str] | None = None   # (mode awaited, reply address, command)
         self._start_time = time.monotonic()
 
     def _pose(self) -> Pose:
@@ -227,11 +229,15 @@ class FakeTello:
                 continue
             reply = self._handle(line, addr)
             if reply is not None:
-                self._reply(reply, addr)
+                self._reply(reply, addr, line.split(" ", 1)[0])
 
-    def _reply(self, text: str, addr: tuple[str, int]) -> None:
+    def _reply(self, text: str, addr: tuple[str, int], command: str = "") -> None:
         with self._lock:
             faults = self._faults
+            if command in faults.drop_replies_to or faults.link_down:
+                self.counters.replies_dropped += 1
+                log.debug("FakeTello: dropped reply %r to %r (fault)", text, command)
+                return
             if faults.reply_loss > 0 and self._reply_rng.random() < faults.reply_loss:
                 self.counters.replies_dropped += 1
                 log.debug("FakeTello: dropped reply %r (fault)", text)
@@ -260,6 +266,9 @@ class FakeTello:
         now = time.monotonic()
         with self._lock:
             self.received.append((now, line))
+            if self._faults.link_down:
+                self.counters.ignored += 1
+                return None
             self.counters.commands += 1
             word, _, rest = line.partition(" ")
             self.counters.by_command[word] = self.counters.by_command.get(word, 0) + 1
@@ -273,6 +282,9 @@ class FakeTello:
                 log.debug("FakeTello: %r before 'command' ignored, as the drone does", line)
                 return None
             self._last_command = now
+            if word in self._faults.error_replies_to:
+                log.info("FakeTello: %r answered 'error' (fault)", line)
+                return "error"
             if word == "rc":
                 self._rc_command(rest)
                 return None
@@ -306,14 +318,14 @@ class FakeTello:
                 return "error low battery"
             self._mode = "taking_off"
             self._rc = (0, 0, 0, 0)
-            self._deferred = ("flying", addr)
+            self._deferred = ("flying", addr, "takeoff")
             log.info("FakeTello: taking off")
             return None
         if word == "land":
             if self._mode not in ("flying", "taking_off"):
                 return "error"
             self._mode = "landing"
-            self._deferred = ("landed", addr)
+            self._deferred = ("landed", addr, "land")
             log.info("FakeTello: landing")
             return None
         if word == "emergency":
@@ -364,9 +376,9 @@ class FakeTello:
         self._rc = (0, 0, 0, 0)
         if self._deferred is not None:
             # The awaited take-off or landing will not finish; its one reply is an error.
-            addr = self._deferred[1]
+            _, addr, word = self._deferred
             self._deferred = None
-            self._reply("error", addr)
+            self._reply("error", addr, word)
 
     def _temperature(self) -> tuple[int, int]:
         base = 40 + min(self._motor_time / 20.0, 30.0)
@@ -399,10 +411,10 @@ class FakeTello:
         with self._lock:
             self._step(dt, time.monotonic())
             if self._deferred is not None and self._mode == self._deferred[0]:
-                replies.append(("ok", self._deferred[1]))
+                replies.append(("ok", self._deferred[1], self._deferred[2]))
                 self._deferred = None
-        for text, addr in replies:
-            self._reply(text, addr)
+        for text, addr, word in replies:
+            self._reply(text, addr, word)
         self._flush_replies()
 
     def _step(self, dt: float, now: float) -> None:
@@ -496,7 +508,7 @@ class FakeTello:
                 client = self._client
                 port = self.config.state_port
                 faults = self._faults
-                drop = faults.state_loss > 0 and self._state_rng.random() < faults.state_loss
+                drop = faults.link_down or (faults.state_loss > 0 and self._state_rng.random() < faults.state_loss)
             if client is None:
                 continue
             if drop:
@@ -548,7 +560,7 @@ class FakeTello:
                     next_due = now
                 with self._lock:
                     streaming, client = self._streaming, self._client
-                    frozen = self._faults.video_frozen
+                    frozen = self._faults.video_frozen or self._faults.link_down
                     port = self.config.video_port
                     pose = self._pose()
                 if not streaming or client is None:

@@ -225,6 +225,7 @@ class TelloLink:
         self._last_error: str | None = None
         self._state_was_ok = True
         self._video_was_ok = True
+        self._keepalive_paused = False
 
     # ------------------------------------------------------------------ life cycle
     @property
@@ -299,7 +300,9 @@ class TelloLink:
 
     def close(self) -> None:
         """Lands if flying (one try), stops the video, stops every thread and closes the sockets, each step
-        bounded by ``shutdown_timeout_s``. Idempotent."""
+        bounded by ``shutdown_timeout_s``. Idempotent. Behind a command still waiting for its reply (a
+        landing waits up to ``takeoff_timeout_s``) it waits at most ``shutdown_timeout_s`` for it, then sends
+        nothing more and tears down: close() returns within about ``shutdown_timeout_s`` + 0.5 s then."""
         tello = self._tello
         if tello is None:
             return
@@ -311,7 +314,7 @@ class TelloLink:
                 except TelloLinkError as exc:
                     log.warning("close: land failed: %s", exc)
             self._stop_video_reader()
-            if tello.stream_on:
+            if tello.stream_on and not self._cmd_lock.locked():   # not again behind a command in flight
                 try:
                     self._control("streamoff", cfg.shutdown_timeout_s, retries=1, closing=True)
                 except TelloLinkError as exc:
@@ -361,7 +364,12 @@ class TelloLink:
         quick, and a misread reply costs nothing there)."""
         tello = self.tello
         s = self.sockets
-        with self._cmd_lock:
+        # Closing never waits behind a command in flight (a take-off or landing waits up to
+        # takeoff_timeout_s for its reply): at most shutdown_timeout_s for the lock, then it gives up.
+        if not self._cmd_lock.acquire(timeout=self.config.shutdown_timeout_s if closing else -1):
+            raise TelloTimeout(f"command {command!r}: another command is still waiting for its reply after "
+                               f"{self.config.shutdown_timeout_s} s; not sent")
+        try:
             if closing:
                 self._dji_drone()["responses"].clear()
             else:
@@ -377,6 +385,8 @@ class TelloLink:
                 self._event("command_timeout", float(timeout), command)
                 raise TelloTimeout(f"command {command!r}: no reply from {self.config.host} within {timeout} s")
             return reply
+        finally:
+            self._cmd_lock.release()
 
     def _control(self, command: str, timeout: int, *, retries: int | None = None, closing: bool = False) -> None:
         last: TelloLinkError | None = None
@@ -405,12 +415,40 @@ class TelloLink:
         return reply
 
     def takeoff(self) -> None:
+        self._keepalive_paused = False
         self._control("takeoff", self.config.takeoff_timeout_s)
         self.tello.is_flying = True
 
     def land(self) -> None:
         self._control("land", self.config.takeoff_timeout_s)
         self.tello.is_flying = False
+
+    def land_once(self, timeout: int) -> str:
+        """One ``land`` and the drone's reply text (``ok``, ``error …``) within ``timeout`` whole seconds;
+        raises :class:`TelloTimeout` when none came. The landing state machine of
+        :class:`~fastobstacle.runtime.tello.controller.TelloController` retries it and confirms by height."""
+        check_seconds(timeout, "timeout", integer=True)
+        reply = self._request("land", timeout)
+        if reply.strip().lower() == "ok":
+            self.tello.is_flying = False
+        return reply
+
+    def height_cm(self) -> tuple[int | None, float]:
+        """``h`` of the newest state packet (cm above the take-off point) and that packet's age in s;
+        ``(None, inf)`` before the first."""
+        state = self.state()
+        h = state.get("h")
+        return (int(h) if isinstance(h, (int, float)) else None), self.state_age()
+
+    def mark_landed(self) -> None:
+        """The drone was seen on the ground (by its height): close() then does not send ``land`` again."""
+        if self._tello is not None:
+            self._tello.is_flying = False
+
+    def pause_keepalive(self, paused: bool = True) -> None:
+        """Stops (or resumes) the keep-alive. While landing nothing but ``land`` may go out, so that a lost link
+        still gets the drone's own auto-land (15 s without a command); :meth:`takeoff` resumes it."""
+        self._keepalive_paused = bool(paused)
 
     def emergency(self) -> None:
         """Motors off at once (no reply awaited: it must not wait behind anything)."""
@@ -544,7 +582,8 @@ class TelloLink:
             try:
                 self._poll_frame()
                 self._watch_faults()
-                if cfg.keepalive_s is not None and time.monotonic() - self._last_sent > cfg.keepalive_s:
+                if (cfg.keepalive_s is not None and not self._keepalive_paused
+                        and time.monotonic() - self._last_sent > cfg.keepalive_s):
                     self._keepalive()
             except Exception:   # the monitor must outlive any one bad pass
                 log.exception("TelloLink monitor pass failed")
