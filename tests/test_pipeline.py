@@ -4,6 +4,7 @@ link (djitellopy against FakeTello) drives it in tests/test_fly.py."""
 
 from __future__ import annotations
 
+import logging
 import threading
 import time
 from types import SimpleNamespace
@@ -558,3 +559,245 @@ def test_the_frame_sources_are_paced_by_paced(tmp_path):
     finally:
         sources.paced = real
     assert calls == [(7.0, True), (5.0, False)]
+
+
+# ------------------------------------------------------------------------------------------- faults and health
+
+SLACK_S = 0.3          # scheduling slack on a loaded 2-core machine
+PERIOD_S = 1 / 20      # one control period at the default control_hz
+
+
+def endless_source(stall: threading.Event | None = None, fail: threading.Event | None = None):
+    while True:
+        if fail is not None and fail.is_set():
+            raise OSError("camera unplugged")
+        while stall is not None and stall.is_set():
+            time.sleep(0.01)
+        yield np.zeros((4, 4, 3), np.uint8), time.monotonic()
+        time.sleep(0.02)
+
+
+def first_hover_after(ctl, t: float) -> float | None:
+    return next((ts for ts, rc in list(ctl.rc) if ts >= t and rc == (0, 0, 0, 0)), None)
+
+
+def started(pipe: Pipeline) -> Pipeline:
+    """Started (unless a ``with`` did it) and flying on fresh decisions."""
+    if pipe.health().threads[0].last_pass_age_s == float("inf"):
+        pipe.start()
+    assert wait_until(lambda: pipe.state == "ok" and pipe.stats.frames_processed > 3, 5.0)
+    return pipe
+
+
+@pytest.mark.parametrize("where", ["pilot", "debouncer", "recorder", "controller"])
+def test_an_exception_in_a_pass_hovers_within_a_control_period_and_is_counted(where, monkeypatch, caplog, tmp_path):
+    from fastobstacle.runtime.recorder import FlightRecorder
+
+    ctl = RecordingController()
+    broken = threading.Event()
+
+    def pilot(t):
+        if where == "pilot" and broken.is_set():
+            raise ZeroDivisionError("pilot script bug")
+        return (0, 30, 0, 0)
+
+    rec = FlightRecorder(tmp_path, "run", video=False)
+    pipe = Pipeline(endless_source(), CLEAR, ctl, pilot, on_record=rec.record, on_command=rec.command,
+                    safety=SafetyConfig(video_timeout_s=5.0, fault_hold_s=1.0))
+    thread = {"pilot": "control", "debouncer": "perception", "recorder": None, "controller": "control"}[where]
+    with caplog.at_level(logging.ERROR, logger="fastobstacle.runtime.pipeline.loop"), rec:
+        started(pipe)
+        assert pipe.health().ok
+        real_send = ctl.send_rc
+
+        def bad(*a, **k):
+            raise RuntimeError(f"{where} broke")
+
+        def send_rc(*rc):
+            real_send(*rc)                       # record it, then fail as a broken link would
+            if broken.is_set() and rc != (0, 0, 0, 0):
+                raise OSError("sendto failed")
+
+        if where == "debouncer":
+            monkeypatch.setattr(pipe.debouncer, "update", bad)
+        elif where == "recorder":
+            monkeypatch.setattr(rec, "_jsonl", SimpleNamespace(write=bad, closed=False, close=lambda: None))
+        elif where == "controller":
+            monkeypatch.setattr(ctl, "send_rc", send_rc)
+        t_fault = time.monotonic()
+        broken.set()
+        assert wait_until(lambda: pipe.state == "fault", 2.0)
+        t_safe = first_hover_after(ctl, t_fault)
+        h = pipe.health()
+    pipe.stop()
+    # Stated: an exception in a pass → rc 0 0 0 0 within one control period (the debouncer's: after the next
+    # frame, 0.02 s apart here).
+    assert t_safe is not None and t_safe - t_fault <= PERIOD_S + 0.02 + SLACK_S
+    assert not h.ok and h.fault_active and h.faults >= 1 and h.state == "fault"
+    counted = [t for t in h.threads if t.errors]
+    assert counted and all(where in (t.last_error or "") or "OSError" in (t.last_error or "") for t in counted)
+    if thread is not None:
+        assert h.thread(thread).errors >= 1 and h.thread(thread).alive   # the thread lives on
+    assert pipe.stats.faults >= 1
+    assert any(r.levelno == logging.ERROR and "failed" in r.getMessage() for r in caplog.records)
+
+
+def test_a_fault_ends_fault_hold_s_after_the_last_exception():
+    ctl = RecordingController()
+    calls = {"n": 0}
+
+    def pilot(t):
+        calls["n"] += 1
+        if calls["n"] == 10:
+            raise ValueError("once")
+        return (0, 30, 0, 0)
+
+    pipe = Pipeline(endless_source(), CLEAR, ctl, pilot, safety=SafetyConfig(video_timeout_s=5.0, fault_hold_s=0.3))
+    with pipe:
+        assert wait_until(lambda: pipe.state == "fault", 3.0)
+        assert wait_until(lambda: pipe.state == "ok", 0.3 + SLACK_S + PERIOD_S)   # flies again after the hold
+        assert pipe.health().ok and pipe.health().thread("control").errors == 1
+
+
+def test_a_perceive_exception_is_lost_video_and_counted_in_health(caplog):
+    ctl = RecordingController()
+    broken = threading.Event()
+
+    def perceive(f):
+        if broken.is_set():
+            raise RuntimeError("onnxruntime fell over")
+        return Perception(False, 0.0)
+
+    pipe = Pipeline(endless_source(), perceive, ctl, lambda t: (0, 30, 0, 0), safety=SafetyConfig(video_timeout_s=0.4))
+    with caplog.at_level(logging.ERROR, logger="fastobstacle.runtime.pipeline.loop"), pipe:
+        started(pipe)
+        t_fault = time.monotonic()
+        broken.set()
+        assert wait_until(lambda: pipe.state == "video_lost", 3.0)
+        t_safe = first_hover_after(ctl, t_fault)
+        h = pipe.health()
+    assert t_safe is not None and t_safe - t_fault <= 0.4 + PERIOD_S + 0.02 + SLACK_S
+    p = h.thread("perception")
+    assert p.errors >= 1 and "onnxruntime fell over" in p.last_error and p.alive and not h.ok
+    assert "perception failed" in caplog.text
+
+
+def test_a_dead_capture_thread_is_a_lasting_fault_hover_then_land(caplog):
+    ctl = RecordingController()
+    fail = threading.Event()
+    records = []
+    pipe = Pipeline(endless_source(fail=fail), CLEAR, ctl, lambda t: (0, 30, 0, 0), on_record=records.append,
+                    safety=SafetyConfig(video_timeout_s=5.0, fault_land_after_s=0.5))
+    with caplog.at_level(logging.ERROR, logger="fastobstacle.runtime.pipeline.loop"), pipe:
+        started(pipe)
+        t_fault = time.monotonic()
+        fail.set()
+        assert wait_until(lambda: pipe.state == "fault", 2.0)
+        t_safe = first_hover_after(ctl, t_fault)
+        assert wait_until(lambda: bool(ctl.lands), 0.5 + 2 * PERIOD_S + SLACK_S + 0.1)
+        t_land = ctl.lands[0]
+        assert wait_until(lambda: pipe.state == "landed", 1.0)   # the controller cannot tell: taken as landed
+        h = pipe.health()
+    # Stated: the source's exception is caught at once (a fault: hover within a control period); the watchdog
+    # sees the dead thread within its 0.05 s; land once the fault has lasted fault_land_after_s.
+    assert t_safe is not None and t_safe - t_fault <= 0.02 + PERIOD_S + SLACK_S
+    assert t_land - t_fault <= 0.02 + 0.05 + 0.5 + PERIOD_S + SLACK_S
+    c = h.thread("capture")
+    assert not c.alive and c.dead and c.errors >= 2 and "camera unplugged" in str([r.get("error") for r in records])
+    assert not h.ok and h.state == "landed" and len(ctl.lands) == 1
+    assert "camera unplugged" in caplog.text and "no more frames" in caplog.text
+
+
+def test_a_stalled_source_is_lost_video():
+    ctl = RecordingController()
+    stall = threading.Event()
+    pipe = Pipeline(endless_source(stall=stall), CLEAR, ctl, lambda t: (0, 30, 0, 0),
+                    safety=SafetyConfig(video_timeout_s=0.4))
+    with pipe:
+        started(pipe)
+        t_fault = time.monotonic()
+        stall.set()
+        assert wait_until(lambda: pipe.state == "video_lost", 3.0)
+        t_safe = first_hover_after(ctl, t_fault)
+        stall.clear()
+        assert wait_until(lambda: pipe.state == "ok", 3.0)       # frames again: flying again
+    assert t_safe is not None and t_safe - t_fault <= 0.4 + 0.02 + PERIOD_S + SLACK_S
+
+
+def test_a_stalled_perception_thread_is_caught_by_the_watchdog(caplog):
+    ctl = RecordingController()
+    hang, release = threading.Event(), threading.Event()
+
+    def perceive(f):
+        if hang.is_set():
+            release.wait(10)
+        return Perception(False, 0.0)
+
+    records = []
+    pipe = Pipeline(endless_source(), perceive, ctl, lambda t: (0, 30, 0, 0), on_record=records.append,
+                    safety=SafetyConfig(video_timeout_s=5.0, stall_s=0.5, fault_land_after_s=None))
+    with caplog.at_level(logging.ERROR, logger="fastobstacle.runtime.pipeline.loop"), pipe:
+        started(pipe)
+        t_fault = time.monotonic()
+        hang.set()
+        assert wait_until(lambda: pipe.state == "fault", 3.0)
+        t_safe = first_hover_after(ctl, t_fault)
+        h = pipe.health()
+        release.set()
+        assert wait_until(lambda: pipe.state == "ok", 0.3 + 1.0 + SLACK_S)   # passes again: the fault ends
+    # Stated: no pass for stall_s (+ the 0.1 s take wait) → seen within the watchdog's 0.05 s → hover next pass.
+    assert t_safe is not None and t_safe - t_fault <= 0.5 + 0.1 + 0.05 + PERIOD_S + SLACK_S
+    p = h.thread("perception")
+    assert p.stalled and p.alive and p.last_pass_age_s >= 0.5 and p.errors >= 1 and not h.ok
+    assert any(r["type"] == "error" and r["thread"] == "perception" and "no pass" in r["error"] for r in records)
+    assert "no pass for" in caplog.text
+    assert not ctl.lands                                          # fault_land_after_s=None: hover only
+
+
+def test_a_stalled_control_thread_gets_the_watchdogs_hover_then_its_land(caplog):
+    ctl = RecordingController()
+    hang = threading.Event()
+    release = threading.Event()
+
+    def pilot(t):
+        if hang.is_set():
+            release.wait(10)
+        return (0, 30, 0, 0)
+
+    pipe = Pipeline(endless_source(), CLEAR, ctl, pilot,
+                    safety=SafetyConfig(video_timeout_s=5.0, control_stall_s=0.3, fault_land_after_s=0.6))
+    try:
+        with caplog.at_level(logging.ERROR, logger="fastobstacle.runtime.pipeline.loop"):
+            started(pipe)
+            t_fault = time.monotonic()
+            hang.set()
+            assert wait_until(lambda: first_hover_after(ctl, t_fault) is not None, 2.0)
+            t_safe = first_hover_after(ctl, t_fault)
+            assert wait_until(lambda: bool(ctl.lands), 2.0)
+            h = pipe.health()
+    finally:
+        release.set()
+        pipe.stop()
+    # Stated: the watchdog sends rc 0 0 0 0 itself control_stall_s after the last pass (+ one period, + its 0.05 s),
+    # and land once the fault has lasted fault_land_after_s.
+    assert t_safe - t_fault <= PERIOD_S + 0.3 + 0.05 + SLACK_S
+    assert ctl.lands[0] - t_safe >= 0.6 - 0.06 and ctl.lands[0] - t_fault <= PERIOD_S + 0.3 + 0.05 + 0.6 + SLACK_S
+    assert h.thread("control").stalled and h.state == "fault" and not h.ok
+    assert "watchdog: the control thread is not running" in caplog.text
+    time.sleep(0.2)
+    assert len(ctl.lands) == 1 and not [rc for ts, rc in ctl.rc if ts > ctl.lands[0]]   # nothing after land
+
+
+def test_health_of_a_healthy_run_lists_every_thread():
+    ctl = RecordingController()
+    pipe = Pipeline(endless_source(), CLEAR, ctl, lambda t: (0, 0, 0, 0))
+    assert not pipe.health().ok                                  # not started
+    with pipe:
+        started(pipe)
+        time.sleep(0.2)
+        h = pipe.health()
+    assert h.ok and h.state == "ok" and h.landing == "idle" and h.faults == 0
+    assert [t.name for t in h.threads] == ["capture", "perception", "control", "watchdog"]
+    for t in h.threads:
+        assert t.alive and t.passes > 0 and t.errors == 0 and t.last_error is None and not (t.stalled or t.dead)
+        assert 0 <= t.last_pass_age_s < 0.5
