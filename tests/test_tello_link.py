@@ -271,6 +271,34 @@ def test_close_does_not_hang_when_the_drone_is_gone():
     assert ("command_timeout", "land") in [(e.kind, e.detail) for e in link.events()]   # it tried, once
 
 
+def test_close_is_bounded_behind_a_command_whose_reply_never_comes(fake):
+    # A landing whose reply never comes holds the command lock for takeoff_timeout_s (here 4 s); close() waits
+    # at most shutdown_timeout_s (1 s) for it, sends nothing more and tears down.
+    link = TelloLink(link_config(fake, takeoff_timeout_s=4)).connect()
+    link.takeoff()
+    fake.set_faults(drop_replies_to=("land",))
+    outcome: list[BaseException] = []
+
+    def land():
+        try:
+            link.land()
+        except BaseException as exc:   # the time-out, after close()
+            outcome.append(exc)
+
+    inflight = threading.Thread(target=land, name="test-land-in-flight")
+    inflight.start()
+    assert wait_until(lambda: fake.counters.by_command.get("land") == 1, 2.0)
+    t0 = time.monotonic()
+    link.close()
+    took = time.monotonic() - t0
+    assert took <= link.config.shutdown_timeout_s + 1.0, f"close() took {took:.2f} s"
+    assert inflight.is_alive()                                   # the land was still waiting: close did not
+    assert not link.connected and DjiSockets._active is None
+    assert fake.counters.by_command.get("land") == 1             # close() did not send land again behind it
+    inflight.join(6.0)
+    assert not inflight.is_alive() and isinstance(outcome[0], TelloTimeout)
+
+
 def test_one_link_per_process(fake, link):
     with pytest.raises(TelloLinkError, match="another link"):
         TelloLink(link_config(fake)).connect()

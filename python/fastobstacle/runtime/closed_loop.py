@@ -322,6 +322,11 @@ class RunResult:
     collision_with: str | None = None
     #: ``model`` perception with the motion-parallax cue beside the depth model.
     motion_cue: bool = False
+    #: Annotated-video frames the recorder dropped because its video thread was behind (never the loop's frames).
+    video_frames_dropped: int = 0
+    #: Faults of the loop (exceptions, dead or stalled threads) and the safety state at the end.
+    faults: int = 0
+    stopped_by: str = ""
     files: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict:
@@ -392,7 +397,6 @@ class SimSession:
         ocfg = obstacle_config(cfg.preset, stop_distance=cfg.stop_distance)
         self.hooks.set_scene(scenario.scene)
         self.fake.reset(position=scenario.start, yaw=0.0)
-        n0 = len(self.fake.collisions)
         # Let a few frames of the new scene through the encoder and decoder before the loop starts.
         f0 = self.hooks.frames
         deadline = time.monotonic() + 3.0
@@ -402,6 +406,15 @@ class SimSession:
         motion = cfg.motion_cue and cfg.perception == "model"
         name = f"{scenario.name}-{'on' if safety else 'off'}-{cfg.perception}{'+motion' if motion else ''}-{cfg.preset}"
         rec = FlightRecorder(out, name, fps=cfg.fps, config=ocfg, video=cfg.record_video) if out is not None else None
+        try:   # the recorder never outlives the run, whatever happens in it
+            return self._run(scenario, safety, cfg, ocfg, name, motion, rec)
+        finally:
+            if rec is not None:
+                rec.close()
+
+    def _run(self, scenario: Scenario, safety: bool, cfg: FlyConfig, ocfg: ObstacleConfig, name: str, motion: bool,
+             rec: FlightRecorder | None) -> RunResult:
+        n0 = len(self.fake.collisions)
         safety_cfg = replace(cfg.safety, enabled=safety)
         controller = TelloController(self.link)
         pilot_rc = (0, cfg.speed, 0, 0)
@@ -466,7 +479,9 @@ class SimSession:
             latency_mean_ms=round(float(np.nanmean(lat)), 2), latency_p95_ms=round(float(np.nanpercentile(lat, 95)), 2),
             perception_ms_mean=round(float(np.nanmean(per)), 2), frames_captured=stats.frames_captured,
             frames_processed=stats.frames_processed, frames_dropped=stats.frames_dropped,
-            collision_with=self.hooks.nearest_category(end_pos) if outcome == "collision" else None, motion_cue=motion)
+            collision_with=self.hooks.nearest_category(end_pos) if outcome == "collision" else None, motion_cue=motion,
+            video_frames_dropped=rec.video_frames_dropped if rec is not None else 0, faults=stats.faults,
+            stopped_by=pipe.state)
         if rec is not None:
             rec.summary(res.to_dict())
             rec.close()

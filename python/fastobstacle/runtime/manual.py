@@ -98,62 +98,64 @@ def fly_tello(*, out: Path, preset: str = "path", stop_distance: float = 1.5, sa
             log.warning("no OpenCV window (%s): flying headless", why)
     ocfg = obstacle_config(preset, stop_distance=stop_distance)
     det = MonocularObstacleDetector(DepthModel.default(threads=threads), ocfg)
-    rec = FlightRecorder(out, time.strftime("tello-%Y%m%d-%H%M%S"), fps=30.0, config=ocfg)
-    latest: dict = {}
+    with FlightRecorder(out, time.strftime("tello-%Y%m%d-%H%M%S"), fps=30.0, config=ocfg) as rec:   # closed whatever happens
+        latest: dict = {}
 
-    def on_frame(frame, r, detail):
-        rec.frame(frame, r, detail)
-        latest["frame"], latest["rec"] = frame, r
+        def on_frame(frame, r, detail):
+            rec.frame(frame, r, detail)
+            latest["frame"], latest["rec"] = frame, r
 
-    link = TelloLink(TelloLinkConfig(host=host or TELLO_ADDRESS))
-    link.connect()
-    try:
-        link.streamon()
-        keys = KeyPilot() if not headless else None
-        pilot: Pilot = keys if keys is not None else (lambda t: (0, int(forward), 0, 0))
-        controller = TelloController(link)
-        perceive = link_perception(det, link, motion_cue=motion_cue, stop_distance=stop_distance)
-        pipe = Pipeline(TelloSource(link), perceive, controller, pilot, safety=safety,
-                        on_record=rec.record, on_frame=on_frame, on_command=rec.command)
-        if headless:
-            link.takeoff()
-        pipe.start()
+        link = TelloLink(TelloLinkConfig(host=host or TELLO_ADDRESS))
+        link.connect()
         try:
-            t0 = time.monotonic()
-            while True:
-                if headless:
-                    if time.monotonic() - t0 >= duration_s or pipe.state in ("landed", "land_unconfirmed"):
+            link.streamon()
+            keys = KeyPilot() if not headless else None
+            pilot: Pilot = keys if keys is not None else (lambda t: (0, int(forward), 0, 0))
+            controller = TelloController(link)
+            perceive = link_perception(det, link, motion_cue=motion_cue, stop_distance=stop_distance)
+            pipe = Pipeline(TelloSource(link), perceive, controller, pilot, safety=safety,
+                            on_record=rec.record, on_frame=on_frame, on_command=rec.command)
+            if headless:
+                link.takeoff()
+            pipe.start()
+            try:
+                t0 = time.monotonic()
+                while True:
+                    if headless:
+                        if time.monotonic() - t0 >= duration_s or pipe.state in ("landed", "land_unconfirmed"):
+                            break
+                        time.sleep(0.05)
+                        continue
+                    if "frame" in latest:
+                        r = latest["rec"]
+                        img = np.ascontiguousarray(latest["frame"][..., ::-1]).copy()
+                        cv2.putText(img, f"{'OBSTACLE' if r.confirmed else 'clear'} {pipe.state}", (10, 30),
+                                    cv2.FONT_HERSHEY_SIMPLEX, 0.8, (0, 0, 255) if r.confirmed else (0, 200, 0), 2)
+                        cv2.imshow("fastobstacle", img)
+                    key = cv2.waitKeyEx(20)
+                    if key < 0:
+                        continue
+                    act = rc_from_key(key)
+                    if act == "quit":
                         break
-                    time.sleep(0.05)
-                    continue
-                if "frame" in latest:
-                    r = latest["rec"]
-                    img = np.ascontiguousarray(latest["frame"][..., ::-1]).copy()
-                    cv2.putText(img, f"{'OBSTACLE' if r.confirmed else 'clear'} {pipe.state}", (10, 30),
-                                cv2.FONT_HERSHEY_SIMPLEX, 0.8, (0, 0, 255) if r.confirmed else (0, 200, 0), 2)
-                    cv2.imshow("fastobstacle", img)
-                key = cv2.waitKeyEx(20)
-                if key < 0:
-                    continue
-                act = rc_from_key(key)
-                if act == "quit":
-                    break
-                if act == "takeoff":
-                    threading.Thread(target=link.takeoff, daemon=True).start()
-                elif act == "land":
-                    controller.land()
-                elif isinstance(act, tuple) and keys is not None:
-                    keys.press(act)
-        except KeyboardInterrupt:
-            log.warning("interrupted: landing")
+                    if act == "takeoff":
+                        threading.Thread(target=link.takeoff, daemon=True).start()
+                    elif act == "land":
+                        controller.land()
+                    elif isinstance(act, tuple) and keys is not None:
+                        keys.press(act)
+            except KeyboardInterrupt:
+                log.warning("interrupted: landing")
+            finally:
+                stats = pipe.stop()
+                controller.join()
+                health = pipe.health()
         finally:
-            stats = pipe.stop()
-            controller.join()
-    finally:
-        link.close()   # lands if still flying
-        rec.close()
-        if not headless:
-            cv2.destroyAllWindows()
+            link.close()   # lands if still flying (bounded by shutdown_timeout_s behind a command in flight)
+            if not headless:
+                cv2.destroyAllWindows()
     return {"frames_captured": stats.frames_captured, "frames_processed": stats.frames_processed,
             "frames_dropped": stats.frames_dropped, "latency_mean_ms": stats.latency_mean_ms,
+            "faults": stats.faults, "thread_errors": {t.name: t.errors for t in health.threads},
+            "landing": health.landing, "video_frames_dropped": rec.video_frames_dropped,
             "transitions": stats.transitions, "jsonl": str(rec.jsonl_path), "video": str(rec.video_path)}

@@ -53,6 +53,7 @@ class FlightRecorder:
         self._queue: queue.Queue[tuple[np.ndarray, FrameRecord, object | None, str] | None] = queue.Queue(maxsize=max(1, int(queue_size)))
         self._thread: threading.Thread | None = None
         self._closed = False
+        self._released = False
         self._error_to_raise: str | None = None
         self.state = "-"
         self.frames_written = 0
@@ -146,7 +147,7 @@ class FlightRecorder:
         text = f"{'OBSTACLE' if rec.confirmed else 'clear'}  roi {rec.roi_fraction:.2f}  {rec.latency_ms:.0f} ms  {state}"
         caption(bgr, text, (6, 18))
         with self._lock:
-            if self._closed and self._writer is None:
+            if self._released:   # close() gave up waiting for this thread
                 return
             if self._writer is None:
                 self._writer = cv2.VideoWriter(str(self.video_path), cv2.VideoWriter.fourcc(*"mp4v"), self.fps, (w, h))
@@ -172,6 +173,7 @@ class FlightRecorder:
             if th.is_alive():
                 log.warning("recorder: the video thread did not end within %.1f s", self.close_timeout_s)
         with self._lock:
+            self._released = True
             if self._writer is not None:
                 self._writer.release()
                 self._writer = None

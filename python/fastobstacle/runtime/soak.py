@@ -96,6 +96,8 @@ def soak(frames: int = 10_000, *, out: Path | None = None, fps: float = 30.0, sa
                 stats = pipe.stop()
                 if rec:
                     rec.close()
+                video_dropped = rec.video_frames_dropped if rec else 0
+                health = pipe.health()
             cur, _ = tracemalloc.get_traced_memory()
             samples.append({"frames": stats.frames_captured, "t_s": round(time.monotonic() - t0, 1),
                             "rss_mb": round(_rss_bytes() / 2**20, 2), "traced_mb": round(cur / 2**20, 3),
@@ -109,6 +111,8 @@ def soak(frames: int = 10_000, *, out: Path | None = None, fps: float = 30.0, sa
     last = samples[-1]
     return {"frames_captured": stats.frames_captured, "frames_processed": stats.frames_processed,
             "frames_dropped": stats.frames_dropped, "perception_errors": stats.perception_errors,
+            "faults": stats.faults, "video_frames_dropped": video_dropped,
+            "thread_errors": {t.name: t.errors for t in health.threads},
             "latency_mean_ms": round(stats.latency_mean_ms, 2), "latency_max_ms": round(stats.latency_max_ms, 2),
             "rss_mb": {"after_warmup": base["rss_mb"], "middle": mid["rss_mb"], "end": last["rss_mb"],
                        "growth_after_warmup": round(last["rss_mb"] - base["rss_mb"], 2),
