@@ -1,4 +1,4 @@
-"""Shared helpers of the Tello tests: free loopback ports, FakeTello configurations, bounded waits."""
+"""Shared helpers of the Tello tests: FakeTello configurations, a bare UDP client, bounded waits."""
 
 from __future__ import annotations
 
@@ -13,16 +13,12 @@ from fastobstacle.runtime.fake_tello.config import FakeTelloConfig
 TEST_VIDEO_SIZE = (320, 240)
 
 
-def free_udp_port() -> int:
-    """A UDP port on 127.0.0.1 that nothing holds right now (the system picks it)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def fake_config(**changes) -> FakeTelloConfig:
-    """FakeTello on an ephemeral command port, sending state and video to free ports."""
-    base = FakeTelloConfig(command_port=0, state_port=free_udp_port(), video_port=free_udp_port(),
+    """FakeTello on an ephemeral command port. No port is picked by binding, closing and binding again (a race
+    under parallel tests): state and video ports are 0, "not known yet", until the client names its own,
+    already bound ones — TelloLink with the SDK's ``port`` command, a :class:`UdpClient` by being made first
+    and passed in (``fake_config(state_port=client.state_port, …)``)."""
+    base = FakeTelloConfig(command_port=0, state_port=0, video_port=0,
                            video_size=TEST_VIDEO_SIZE, takeoff_speed_mps=2.0, land_speed_mps=2.0)
     return replace(base, **changes)
 
@@ -40,20 +36,30 @@ def wait_until(predicate: Callable[[], bool], timeout: float, period: float = 0.
 class UdpClient:
     """A bare SDK client on 127.0.0.1: what the drone sees, without djitellopy in between."""
 
-    def __init__(self, drone: tuple[str, int], state_port: int | None = None, video_port: int | None = None):
+    def __init__(self, drone: tuple[str, int] | None = None, *, state: bool = False, video: bool = False):
+        """Every socket is bound to a port of the system's choosing and held: make the client first and pass
+        :attr:`state_port` / :attr:`video_port` to FakeTello (or set :attr:`drone` later)."""
         self.drone = drone
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
-        self.state = self._bound(state_port)
-        self.video = self._bound(video_port)
+        self.state = self._bound() if state else None
+        self.video = self._bound() if video else None
 
     @staticmethod
-    def _bound(port):
-        if port is None:
-            return None
+    def _bound():
         s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        s.bind(("127.0.0.1", port))
+        s.bind(("127.0.0.1", 0))
         return s
+
+    @property
+    def state_port(self) -> int:
+        assert self.state is not None
+        return self.state.getsockname()[1]
+
+    @property
+    def video_port(self) -> int:
+        assert self.video is not None
+        return self.video.getsockname()[1]
 
     def send(self, text: str) -> None:
         self.sock.sendto(text.encode(), self.drone)

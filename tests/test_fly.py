@@ -27,7 +27,7 @@ from fastobstacle.obstacles.algorithm1 import ObstacleDetector  # noqa: E402
 from fastobstacle.obstacles.decision import Perception  # noqa: E402
 from fastobstacle.runtime.pipeline.loop import Pipeline  # noqa: E402
 from fastobstacle.runtime.pipeline.safety import SafetyConfig  # noqa: E402
-from fastobstacle.runtime.tello.controller import TelloController  # noqa: E402
+from fastobstacle.runtime.tello.controller import LandingConfig, TelloController  # noqa: E402
 from fastobstacle.runtime.pipeline.sources import TelloSource  # noqa: E402
 from fastobstacle.runtime.tello.link import TelloLink, TelloLinkConfig  # noqa: E402
 from fastobstacle.runtime.fake_tello.server import FakeTello  # noqa: E402
@@ -201,7 +201,8 @@ def test_the_motion_cue_stops_the_drone_before_the_table_the_depth_model_misses(
 class Flight:
     """FakeTello flying at 0.9 m, TelloLink on the real djitellopy, and a pipeline whose pilot flies forward."""
 
-    def __init__(self, perceive=None, safety: SafetyConfig = SafetyConfig(), fps: float = 30.0):
+    def __init__(self, perceive=None, safety: SafetyConfig = SafetyConfig(), fps: float = 30.0,
+                 landing: LandingConfig = LandingConfig()):
         self.fake = FakeTello(fake_config(fps=fps)).start()
         c = self.fake.config
         self.link = TelloLink(TelloLinkConfig(host="127.0.0.1", command_port=self.fake.command_port,
@@ -216,7 +217,7 @@ class Flight:
             return Perception.of(det.detect(far))
 
         self.records: list[dict] = []
-        self.controller = TelloController(self.link)
+        self.controller = TelloController(self.link, landing)
         self.pipe = Pipeline(TelloSource(self.link), perceive or clear, self.controller, lambda t: (0, 15, 0, 0),
                              safety=safety, on_record=self.records.append)
 
@@ -288,6 +289,35 @@ def test_partial_packet_loss_keeps_flying_and_total_loss_lands_within_the_link_t
         assert t_land - t_fault <= 1.0 + 0.1 + 1 / 20 + SLACK_S
         assert wait_until(lambda: f.pipe.state == "landed", 1.0)
         assert wait_until(lambda: f.fake.kinematics().mode == "landed", 4.0)
+
+
+def test_link_lost_while_landing_ends_in_land_unconfirmed_with_no_rc_after_land(caplog):
+    """The link goes down for good: link_lost → land → no reply, no fresh height → ``land_unconfirmed`` within
+    the landing's stated time, in the pipeline's state, its health and the record; not one rc after ``land``,
+    so the drone's own auto-land takes over (FakeTello's, here after 1.5 s)."""
+    landing = LandingConfig(timeout_s=2.0, attempt_timeout_s=1, backoff_s=0.2, max_backoff_s=0.4)
+    with Flight(safety=SafetyConfig(link_timeout_s=0.5, on_link_loss="land"), landing=landing) as f:
+        f.fake.config = replace(f.fake.config, auto_land_s=1.5)
+        t_fault = time.monotonic()
+        with caplog.at_level("ERROR"):
+            f.fake.set_faults(link_down=True)
+            assert wait_until(lambda: f.first_received(t_fault, "land") is not None, 3.0)
+            t_land = f.first_received(t_fault, "land")
+            assert wait_until(lambda: f.pipe.state == "landing", 1.0)
+            assert wait_until(lambda: f.pipe.state == "land_unconfirmed", landing.timeout_s + SLACK_S + 0.2)
+        t_unconfirmed = time.monotonic()
+        h = f.pipe.health()
+        time.sleep(0.3)
+        received_after = [x for t, x in list(f.fake.received) if t > t_land]
+    # Stated: land_unconfirmed within the landing's timeout_s (+ its poll and one control period) of the land.
+    assert t_unconfirmed - t_land <= landing.timeout_s + 0.05 + 1 / 20 + SLACK_S
+    assert not h.ok and h.state == "land_unconfirmed" and h.landing == "land_unconfirmed"
+    assert not [x for x in received_after if x.startswith("rc") or x == "command"]   # only land retries
+    assert all(x == "land" for x in received_after)
+    states = [r["state"] for r in f.records if r["type"] == "state"]
+    assert states[-3:] == ["link_lost", "landing", "land_unconfirmed"]
+    assert "NOT confirmed" in caplog.text
+    assert f.fake.kinematics().mode == "landed" and f.fake.counters.auto_landings == 1   # the drone's own
 
 
 def test_delayed_replies_do_not_delay_the_safe_state():

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -25,9 +26,11 @@ def _threads_end():
 
 @pytest.fixture
 def flight():
-    cfg = fake_config()
-    with FakeTello(cfg) as fake:
-        sockets = DjiSockets("127.0.0.1", fake.command_port, cfg.state_port, "127.0.0.1")
+    with FakeTello(fake_config()) as fake:
+        # The state port is bound (port 0) and held before FakeTello is told it: no bind-close-rebind race.
+        sockets = DjiSockets("127.0.0.1", fake.command_port, 0, "127.0.0.1")
+        fake.config = replace(fake.config, state_port=sockets.state_port, video_port=_port_for_pyav())
+        cfg = fake.config
         tello = Tello(host="127.0.0.1", retry_count=1, vs_udp=cfg.video_port)
         tello.address = ("127.0.0.1", fake.command_port)   # djitellopy's fixed 8889 → FakeTello's port
         tello.VS_UDP_IP = "127.0.0.1"                        # its video URL binds loopback, not 0.0.0.0
@@ -41,6 +44,17 @@ def flight():
             tello.is_flying = tello.stream_on = False       # nothing left for end()/__del__ to wait for
             tello.end()
             sockets.close()
+
+
+def _port_for_pyav() -> int:
+    """The one port still picked by binding and closing: djitellopy's own video path hands PyAV a
+    ``udp://@host:port`` URL, and PyAV binds it itself. (TelloLink with ``video_port=0`` reads a socket it
+    holds instead; only this test of plain djitellopy needs the number.)"""
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
 
 
 def test_the_shared_socket_is_rebound_to_an_ephemeral_loopback_port(flight):

@@ -68,6 +68,14 @@ def test_connect_reads_state_and_answers_queries(fake, link):
         link.query("takeoff")
 
 
+def test_ports_0_are_bound_by_the_link_and_named_to_the_drone(fake, link):
+    # No free port is picked by binding, closing and binding again: the link binds port 0 and holds the
+    # socket, then names it with the SDK's port command.
+    assert fake.config.state_port == link.state_port == link.sockets.state_socket.getsockname()[1] != 0
+    assert fake.config.video_port == link.video_port == link.sockets.video_socket.getsockname()[1] != 0
+    assert fake.counters.by_command.get("port") == 1 and link.health().state_packets > 0
+
+
 def test_rc_is_coerced_to_ints_and_clamped(fake, link):
     # djitellopy alone refuses anything but a plain int …
     with pytest.raises(TypeError):

@@ -32,9 +32,10 @@ def _threads_end():
 
 @pytest.fixture
 def drone():
-    cfg = fake_config(keyframe_interval=10)
+    client = UdpClient(state=True, video=True)               # bound first, passed in: no port race
+    cfg = fake_config(keyframe_interval=10, state_port=client.state_port, video_port=client.video_port)
     with FakeTello(cfg) as fake:
-        client = UdpClient(fake.address, state_port=cfg.state_port, video_port=cfg.video_port)
+        client.drone = fake.address
         yield fake, client
         client.close()
 
@@ -338,9 +339,9 @@ def test_a_pluggable_renderer_feeds_the_stream():
         img[..., 0] = 200
         return img
 
-    cfg = fake_config()
-    with FakeTello(cfg, render=red) as fake:
-        c = UdpClient(fake.address, video_port=cfg.video_port)
+    c = UdpClient(video=True)
+    with FakeTello(fake_config(video_port=c.video_port), render=red) as fake:
+        c.drone = fake.address
         try:
             assert c.ask("command") == "ok" and c.ask("streamon") == "ok"
             stream = b"".join(_collect_video(c, 20))
@@ -356,7 +357,7 @@ def test_config_errors_name_the_argument():
     with pytest.raises(ValueError, match="video_size"):
         FakeTelloConfig(video_size=(321, 240))
     with pytest.raises(ValueError, match="state_port"):
-        FakeTelloConfig(state_port=0)
+        FakeTelloConfig(state_port=-1)              # 0 is allowed: "not known until the client's port command"
     with pytest.raises(TypeError, match="command_port"):
         FakeTelloConfig(command_port="8889")
     with pytest.raises(ValueError, match="fps"):

@@ -352,8 +352,9 @@ class SimSession:
         self.camera = sim.CameraConfig(w, h)
         self.hooks = SimHooks(self.camera, body_radius=config.body_radius)
         if fake_config is None:
-            fake_config = FakeTelloConfig(command_port=0, state_port=_free_port(), video_port=_free_port(),
-                                          video_size=(w, h), fps=config.fps)
+            # Every port is the system's choice, held from the bind on: FakeTello's command port, and the
+            # link's state and video ports, which it names to the drone with the SDK's port command.
+            fake_config = FakeTelloConfig(command_port=0, state_port=0, video_port=0, video_size=(w, h), fps=config.fps)
         self.fake = FakeTello(fake_config, render=self.hooks.render, world=self.hooks)
         self.fake.start()
         try:
@@ -501,14 +502,6 @@ class SimSession:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-def _free_port() -> int:
-    import socket
-
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def summarize(results: list[RunResult]) -> dict:

@@ -14,7 +14,6 @@ from fastobstacle.runtime.pipeline.loop import Pipeline
 from fastobstacle.runtime.tello.controller import TelloController
 from fastobstacle.runtime.pipeline.sources import TelloSource
 from fastobstacle.runtime.recorder import FlightRecorder
-from fastobstacle.runtime.closed_loop import _free_port
 from fastobstacle.obstacles.decision import Perceive, Perception
 from fastobstacle.obstacles.fusion import link_perception
 from fastobstacle.obstacles.decision import Stamped
@@ -48,7 +47,8 @@ def soak(frames: int = 10_000, *, out: Path | None = None, fps: float = 30.0, sa
 
     check_int(frames, "frames", min=100)
     # FakeTello keeps a log of received commands; a short one, so that the soak measures the flight code.
-    fake = FakeTello(FakeTelloConfig(command_port=0, state_port=_free_port(), video_port=_free_port(),
+    # Ports 0: the system's choice, held from the bind on (the link names its own to FakeTello with ``port``).
+    fake = FakeTello(FakeTelloConfig(command_port=0, state_port=0, video_port=0,
                                      video_size=(320, 240), fps=fps, received_log=500)).start()
     tracemalloc.start()
     samples: list[dict] = []

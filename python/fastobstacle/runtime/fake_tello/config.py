@@ -59,7 +59,10 @@ class Faults:
 class FakeTelloConfig:
     """How FakeTello listens, streams and flies. Ports: ``command_port`` is FakeTello's own (0 = let the
     system choose; read :attr:`FakeTello.command_port`); ``state_port`` and ``video_port`` are the
-    client's, where state and video are sent (the drone's defaults, 8890 and 11111)."""
+    client's, where state and video are sent (the drone's defaults, 8890 and 11111); 0 = not known yet: nothing
+    is sent there until the client names its ports with the SDK's ``port <state> <video>`` command (what
+    :class:`~fastobstacle.runtime.tello.link.TelloLink` does when its own ports are 0, so that no test has to
+    pick a free port by binding, closing and binding again)."""
 
     command_port: int = DEFAULT_COMMAND_PORT
     state_port: int = 8890
@@ -106,8 +109,8 @@ class FakeTelloConfig:
 
     def __post_init__(self) -> None:
         check_port(self.command_port, "command_port", allow_zero=True)
-        check_port(self.state_port, "state_port", allow_zero=False)
-        check_port(self.video_port, "video_port", allow_zero=False)
+        check_port(self.state_port, "state_port", allow_zero=True)
+        check_port(self.video_port, "video_port", allow_zero=True)
         try:
             w, h = self.video_size
         except (TypeError, ValueError):

@@ -509,7 +509,7 @@ class FakeTello:
                 port = self.config.state_port
                 faults = self._faults
                 drop = faults.link_down or (faults.state_loss > 0 and self._state_rng.random() < faults.state_loss)
-            if client is None:
+            if client is None or port == 0:   # port 0: the client has not named its state port yet
                 continue
             if drop:
                 self.counters.state_dropped += 1
@@ -563,7 +563,7 @@ class FakeTello:
                     frozen = self._faults.video_frozen or self._faults.link_down
                     port = self.config.video_port
                     pose = self._pose()
-                if not streaming or client is None:
+                if not streaming or client is None or port == 0:
                     enc = None   # a new stream starts with a fresh encoder, headers first
                     continue
                 if frozen:

@@ -44,7 +44,10 @@ class DjiSockets:
     _active: DjiSockets | None = None
     _guard = threading.Lock()
 
-    def __init__(self, host: str, command_port: int, state_port: int, bind_host: str) -> None:
+    def __init__(self, host: str, command_port: int, state_port: int, bind_host: str, *,
+                 video_port: int | None = None) -> None:
+        """``state_port`` 0 binds a free port (read :attr:`state_port`); ``video_port`` 0 also binds a video
+        socket on a free port (:attr:`video_socket`, :attr:`video_port`), None leaves video to PyAV."""
         self.host = check_host(host, "host")
         self.command_port = check_port(command_port, "command_port")
         self.bind_host = check_host(bind_host, "bind_host")
@@ -58,17 +61,25 @@ class DjiSockets:
                                      "fastobstacle: its own threads hold port 8889 and cannot be stopped")
             cmd = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             state = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            video = socket.socket(socket.AF_INET, socket.SOCK_DGRAM) if video_port is not None else None
             try:
                 cmd.bind((bind_host, 0))
                 try:
                     state.bind((bind_host, state_port))
                 except OSError as exc:
                     raise OSError(exc.errno, f"state_port: cannot bind {bind_host}:{state_port}: {exc.strerror}") from None
+                if video is not None:
+                    video.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+                    video.bind((bind_host, video_port))
             except BaseException:
                 cmd.close()
                 state.close()
+                if video is not None:
+                    video.close()
                 raise
-            self.command_socket, self.state_socket = cmd, state
+            self.command_socket, self.state_socket, self.video_socket = cmd, state, video
+            self.state_port: int = state.getsockname()[1]
+            self.video_port: int | None = None if video is None else video.getsockname()[1]
             self._dj = dj
             dj.client_socket = cmd
             dj.threads_initialized = True   # Tello.__init__ now skips binding 8889 and its receiver threads
@@ -127,6 +138,8 @@ class DjiSockets:
         self._thread.join(timeout=2.0)
         self.command_socket.close()
         self.state_socket.close()
+        if self.video_socket is not None:
+            self.video_socket.close()
         with DjiSockets._guard:
             if DjiSockets._active is self:
                 DjiSockets._active = None
@@ -144,11 +157,22 @@ def _link_tello_class():
         (also run by ``__del__``, so at interpreter exit) lands and stops the stream with 7 s time-outs and
         retries — a 7–21 s hang when the drone is gone. TelloLink.close() does that once, bounded."""
 
-        def __init__(self, host: str, command_port: int, video_port: int, video_bind: str, retry_count: int):
+        def __init__(self, host: str, command_port: int, video_port: int, video_bind: str, retry_count: int,
+                     video_socket: socket.socket | None = None):
             super().__init__(host=host, retry_count=retry_count, vs_udp=video_port)
             self.address = (host, command_port)
             self.VS_UDP_IP = video_bind
             self._link_closed = False
+            self._video_socket = video_socket
+            self.video_source: UdpVideoSource | None = None
+
+        def get_udp_video_address(self):   # type: ignore[override]
+            # With our own (already bound) video socket, PyAV reads its datagrams through a file-like
+            # object instead of binding udp://@host:port itself.
+            if self._video_socket is None:
+                return super().get_udp_video_address()
+            self.video_source = UdpVideoSource(self._video_socket)
+            return self.video_source
 
         def end(self) -> None:
             if getattr(self, "_link_closed", True):
@@ -161,6 +185,35 @@ def _link_tello_class():
             self.stream_on = False
 
     return _LinkTello
+
+
+class UdpVideoSource:
+    """A bound UDP socket as the non-seekable file PyAV reads raw H.264 from (djitellopy's ``av.open``
+    accepts it in place of a URL). :meth:`stop` makes the next read return end-of-file, so the decoder, and
+    djitellopy's reader thread with it, ends without a wake-up frame."""
+
+    def __init__(self, sock: socket.socket) -> None:
+        self.sock = sock
+        self._stopped = threading.Event()
+
+    def read(self, size: int = -1) -> bytes:
+        while not self._stopped.is_set():
+            try:
+                ready, _, _ = select.select([self.sock], [], [], 0.05)
+                if ready:   # never more than PyAV's buffer holds (a Tello datagram is at most 1460 bytes)
+                    return self.sock.recv(size if 0 < size < 65536 else 65536)
+            except (OSError, ValueError):   # closed under us
+                return b""
+        return b""
+
+    def readable(self) -> bool:
+        return True
+
+    def seekable(self) -> bool:
+        return False
+
+    def stop(self) -> None:
+        self._stopped.set()
 
 
 def _wake_video_reader(video_port: int, shape: tuple[int, ...]) -> None:

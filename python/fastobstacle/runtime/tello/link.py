@@ -73,7 +73,10 @@ class TelloLinkConfig:
     host: str = TELLO_ADDRESS
     #: The drone's command port (the Tello's is 8889; FakeTello's is its ``command_port``).
     command_port: int = 8889
-    #: Local ports the drone sends state and video to (the Tello's fixed 8890 and 11111).
+    #: Local ports the drone sends state and video to (the Tello's fixed 8890 and 11111). 0: the link binds a
+    #: free port itself and names it to the drone with ``port <state> <video>`` after ``command`` (SDK 3.0 and
+    #: FakeTello; the SDK 2.0 Tello answers ``error`` and connect() fails saying so). With ``video_port=0`` the
+    #: link also reads the video socket itself and hands its datagrams to djitellopy's PyAV decoder.
     state_port: int = 8890
     video_port: int = 11111
     #: Local address to bind; None: 127.0.0.1 for a loopback host, else all addresses (the drone's Wi-Fi).
@@ -111,8 +114,8 @@ class TelloLinkConfig:
         if self.bind_host is not None:
             check_host(self.bind_host, "bind_host")
         check_port(self.command_port, "command_port")
-        check_port(self.state_port, "state_port")
-        check_port(self.video_port, "video_port")
+        check_port(self.state_port, "state_port", allow_zero=True)
+        check_port(self.video_port, "video_port", allow_zero=True)
         check_seconds(self.command_timeout_s, "command_timeout_s", integer=True)
         check_seconds(self.takeoff_timeout_s, "takeoff_timeout_s", integer=True)
         check_seconds(self.shutdown_timeout_s, "shutdown_timeout_s", integer=True)
@@ -240,6 +243,17 @@ class TelloLink:
         return self._tello is not None
 
     @property
+    def state_port(self) -> int:
+        """The local state port (the system's choice when the config said 0)."""
+        return self.sockets.state_port
+
+    @property
+    def video_port(self) -> int:
+        """The local video port (the system's choice when the config said 0)."""
+        s = self.sockets
+        return s.video_port if s.video_port else self.config.video_port
+
+    @property
     def sockets(self) -> DjiSockets:
         if self._sockets is None:
             raise TelloLinkError("sockets: not connected; call connect() first")
@@ -256,15 +270,20 @@ class TelloLink:
         if cfg.djitellopy_log_level is not None:
             _dji()   # importing djitellopy sets its logger to INFO; set ours after that
             logging.getLogger("djitellopy").setLevel(cfg.djitellopy_log_level)
-        self._sockets = DjiSockets(cfg.host, cfg.command_port, cfg.state_port, local)
+        self._sockets = DjiSockets(cfg.host, cfg.command_port, cfg.state_port, local,
+                                   video_port=0 if cfg.video_port == 0 else None)
         try:
-            self._tello = _link_tello_class()(cfg.host, cfg.command_port, cfg.video_port, local, cfg.retry_count)
+            s = self._sockets
+            self._tello = _link_tello_class()(cfg.host, cfg.command_port, s.video_port or cfg.video_port, local,
+                                              cfg.retry_count, video_socket=s.video_socket)
             err: Exception | None = None
             for attempt in range(cfg.connect_attempts):
                 # What djitellopy's connect() does — "command", then wait for a state packet — but with the
                 # link's time-out: connect() itself waits djitellopy's fixed 7 s for the reply.
                 try:
                     self._control("command", cfg.command_timeout_s, retries=1)
+                    if cfg.state_port == 0 or cfg.video_port == 0:   # name the ports we bound
+                        self._control(f"port {self.state_port} {self.video_port}", cfg.command_timeout_s, retries=1)
                 except TelloLinkError as exc:
                     err = exc
                     log.warning("connect attempt %d of %d: %s", attempt + 1, cfg.connect_attempts, exc)
@@ -508,6 +527,9 @@ class TelloLink:
         # On a silent stream (video lost, drone gone) it would wait in PyAV forever, holding the video port,
         # so hand it a few frames of our own over loopback: it decodes one, sees the flag and ends.
         reader.stop()
+        source = getattr(self._tello, "video_source", None)
+        if source is not None:   # our own video socket: end its stream, and the decoder ends with it
+            source.stop()
         reader.worker.join(timeout=0.3)
         if reader.worker.is_alive():
             with self._state_lock:
