@@ -34,7 +34,14 @@ and the event is recorded in :attr:`FakeTello.collisions`.
 
 Faults (:class:`Faults`, changeable while running with :meth:`FakeTello.set_faults`): a probability of
 dropping each reply and each state packet (seeded, so a run is repeatable), a delay before every reply,
-and a video freeze (no datagrams; the stream resumes with a key frame).
+a video freeze (no datagrams; the stream resumes with a key frame), the replies to chosen commands dropped
+(``drop_replies_to=("land",)``: carried out, never answered), chosen commands answered ``error`` and not
+carried out (``error_replies_to``), and a link that is down (``link_down``: nothing is carried out, answered
+or sent, so the drone's own auto-land takes over).
+
+Ports: ``state_port`` / ``video_port`` 0 mean "not known yet": nothing is sent until the client names its
+ports with ``port <state> <video>``, so a client binds its sockets at port 0 and keeps them (no port is picked
+by binding, closing and binding again).
 
 The server binds 127.0.0.1 only; there is no option for another address.
 """

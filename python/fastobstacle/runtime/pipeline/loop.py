@@ -8,18 +8,22 @@ Pieces, each usable alone:
 - :class:`Debouncer` — the paper's 0.5 s rule with hysteresis: an obstacle is *confirmed* only after the raw
   per-frame decision has said "obstacle" for ``on_after_s``, and released only after it has said "clear" for
   ``off_after_s``. Events shorter than that are ignored (SPEC §1, temporal rule).
-- :class:`SafetyPolicy` — what the drone does on a confirmed obstacle, on lost video and on a lost link:
-  ``"hover"`` (cancel all motion), ``"back_off"`` (fly backwards for a while, then hover) or ``"land"``.
-  Forward motion is always cancelled while an obstacle is confirmed.
-- :class:`Pipeline` — the threads, the per-frame latency from capture to decision, and the record of it all.
+- :class:`SafetyPolicy` — what the drone does on a confirmed obstacle, on lost video, on a lost link and on a
+  fault of the loop itself: ``"hover"`` (cancel all motion), ``"back_off"`` (fly backwards for a while, then
+  hover) or ``"land"``. Forward motion is always cancelled while an obstacle is confirmed; after ``land`` no
+  rc goes out and the state follows the controller's landing (``landing`` → ``landed`` or ``land_unconfirmed``).
+- :class:`Pipeline` — the threads and a watchdog over them, the per-frame latency from capture to decision,
+  :meth:`Pipeline.health` (per-thread records) and the record of it all. No thread dies silently; the safe
+  states and the times they are reached in are in :class:`Pipeline`'s docstring.
 
 Frame sources yield ``(frame_rgb, capture_time)`` with ``time.monotonic()`` clocks; the perception function
 gets each newest frame as a :class:`~fastobstacle.obstacles.decision.Stamped` (frame, capture time,
 sequence number) and returns a :class:`~fastobstacle.obstacles.decision.Perception`; see the ``*_source``
 functions (``sim_flight_source`` renders the simulated world) and :class:`TelloSource`. A controller is anything with
 ``send_rc(lr, fb, ud, yaw)``, ``land()`` and either ``link_age_s() -> float`` (seconds since the last sign of
-the drone; the policy's ``link_timeout_s`` is applied to it) or ``link_alive() -> bool``;
-:class:`TelloController` adapts a :class:`fastobstacle.tello.TelloLink`.
+the drone; the policy's ``link_timeout_s`` is applied to it) or ``link_alive() -> bool``, and optionally
+``landing_status() -> str`` (``landing``, ``landed`` or ``land_unconfirmed``; without it a sent ``land`` is
+taken as landed); :class:`TelloController` adapts a :class:`fastobstacle.tello.TelloLink`.
 
 Memory stays flat however long the loop runs: the per-frame and per-command history kept in
 :class:`PipelineStats` is a bounded window (``history`` entries); whatever must be kept in full goes to the

@@ -7,6 +7,8 @@ _EXPORTS = {
     "controller": ".controller",
     "RcLink": ".controller",
     "TelloController": ".controller",
+    "LandingConfig": ".controller",
+    "LandingReport": ".controller",
     "link": ".link",
     "TELLO_ADDRESS": ".link",
     "TelloLinkConfig": ".link",

@@ -1,5 +1,11 @@
 """TelloLink: a Tello drone through the real djitellopy 2.5, with configurable host and ports, keep-alive,
-clamped integer rc, fault detection, reconnect and a shutdown that never hangs.
+clamped integer rc, fault detection, reconnect and a shutdown that never hangs (``close()`` waits at most
+``shutdown_timeout_s`` behind a command still waiting for its reply).
+
+Ports 0 (``state_port``, ``video_port``): the link binds free ports and keeps them, and names them to the drone
+with ``port <state> <video>`` after ``command``; the video socket is then read by the link's
+:class:`~fastobstacle.runtime.tello._djitellopy.UdpVideoSource`, which djitellopy's PyAV decoder opens like a
+file instead of binding ``udp://@host:port`` itself, and which ends the decoder by end-of-file on close.
 
 Why djitellopy needs care here (SPEC §4). djitellopy 2.5 keeps one module-global UDP socket for every
 ``Tello``, bound to local port 8889 on all addresses, started together with two receiver threads that run
