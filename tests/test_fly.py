@@ -31,6 +31,7 @@ from fastobstacle.runtime.tello.controller import LandingConfig, TelloController
 from fastobstacle.runtime.pipeline.sources import TelloSource  # noqa: E402
 from fastobstacle.runtime.tello.link import TelloLink, TelloLinkConfig  # noqa: E402
 from fastobstacle.runtime.fake_tello.server import FakeTello  # noqa: E402
+from fastobstacle.runtime.fake_tello.config import Faults  # noqa: E402
 
 
 def _ours_and_pipeline():
@@ -282,13 +283,19 @@ def test_partial_packet_loss_keeps_flying_and_total_loss_lands_within_the_link_t
         time.sleep(1.5)
         assert f.pipe.state == "ok"                  # 30 % loss: gaps stay far below the 1 s timeout
         t_fault = time.monotonic()
-        f.fake.set_faults(state_loss=1.0)
+        # All state packets lost; replies get through again (a lost land reply with no state to confirm the
+        # height by would end in land_unconfirmed: tests/test_landing.py).
+        f.fake.set_faults(Faults(state_loss=1.0))
         assert wait_until(lambda: f.first_received(t_fault, "land") is not None, 4.0)
         t_land = f.first_received(t_fault, "land")
         # Bound: the timeout, plus the last packet's age (1/state_hz), plus one control period.
         assert t_land - t_fault <= 1.0 + 0.1 + 1 / 20 + SLACK_S
-        assert wait_until(lambda: f.pipe.state == "landed", 1.0)
-        assert wait_until(lambda: f.fake.kinematics().mode == "landed", 4.0)
+        assert wait_until(lambda: f.pipe.state == "landed", 3.0)    # confirmed by the drone's "ok"
+        assert f.controller.landing_report().confirmed_by == "reply"
+        assert f.fake.kinematics().mode == "landed"
+        states = [r["state"] for r in f.records if r["type"] == "state"]
+        assert states[-3:] == ["link_lost", "landing", "landed"]
+        assert not [x for t, x in list(f.fake.received) if t > t_land and x.startswith("rc")]   # no rc after land
 
 
 def test_link_lost_while_landing_ends_in_land_unconfirmed_with_no_rc_after_land(caplog):

@@ -781,7 +781,7 @@ def test_a_stalled_control_thread_gets_the_watchdogs_hover_then_its_land(caplog)
     # Stated: the watchdog sends rc 0 0 0 0 itself control_stall_s after the last pass (+ one period, + its 0.05 s),
     # and land once the fault has lasted fault_land_after_s.
     assert t_safe - t_fault <= PERIOD_S + 0.3 + 0.05 + SLACK_S
-    assert ctl.lands[0] - t_safe >= 0.6 - 0.06 and ctl.lands[0] - t_fault <= PERIOD_S + 0.3 + 0.05 + 0.6 + SLACK_S
+    assert 0.3 + 0.6 - PERIOD_S - 0.01 <= ctl.lands[0] - t_fault <= PERIOD_S + 0.3 + 0.05 + 0.6 + SLACK_S
     assert h.thread("control").stalled and h.state == "fault" and not h.ok
     assert "watchdog: the control thread is not running" in caplog.text
     time.sleep(0.2)

@@ -278,7 +278,7 @@ class Pipeline:
         """Counts, logs and records a fault of ``thread``; the control loop turns it into ``fault``."""
         now = time.monotonic()
         text = exc if isinstance(exc, str) else f"{type(exc).__name__}: {exc}"
-        st = self._stat[thread]
+        st = self._stat.get(thread) or self._stat["control"]
         with self._lock:
             st.errors += 1
             st.last_error = f"{what}: {text}"
