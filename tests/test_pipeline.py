@@ -589,7 +589,7 @@ def started(pipe: Pipeline) -> Pipeline:
     return pipe
 
 
-@pytest.mark.parametrize("where", ["pilot", "debouncer", "recorder", "controller"])
+@pytest.mark.parametrize("where", ["pilot", "debouncer", "recorder", "recorder_video", "controller"])
 def test_an_exception_in_a_pass_hovers_within_a_control_period_and_is_counted(where, monkeypatch, caplog, tmp_path):
     from fastobstacle.runtime.recorder import FlightRecorder
 
@@ -601,10 +601,11 @@ def test_an_exception_in_a_pass_hovers_within_a_control_period_and_is_counted(wh
             raise ZeroDivisionError("pilot script bug")
         return (0, 30, 0, 0)
 
-    rec = FlightRecorder(tmp_path, "run", video=False)
+    rec = FlightRecorder(tmp_path, "run", video=where == "recorder_video")
     pipe = Pipeline(endless_source(), CLEAR, ctl, pilot, on_record=rec.record, on_command=rec.command,
-                    safety=SafetyConfig(video_timeout_s=5.0, fault_hold_s=1.0))
-    thread = {"pilot": "control", "debouncer": "perception", "recorder": None, "controller": "control"}[where]
+                    on_frame=rec.frame, safety=SafetyConfig(video_timeout_s=5.0, fault_hold_s=1.0))
+    thread = {"pilot": "control", "debouncer": "perception", "recorder": None, "recorder_video": "perception",
+              "controller": "control"}[where]
     with caplog.at_level(logging.ERROR, logger="fastobstacle.runtime.pipeline.loop"), rec:
         started(pipe)
         assert pipe.health().ok
@@ -620,8 +621,10 @@ def test_an_exception_in_a_pass_hovers_within_a_control_period_and_is_counted(wh
 
         if where == "debouncer":
             monkeypatch.setattr(pipe.debouncer, "update", bad)
-        elif where == "recorder":
+        elif where == "recorder":       # its JSON-lines write, in the perception and control threads
             monkeypatch.setattr(rec, "_jsonl", SimpleNamespace(write=bad, closed=False, close=lambda: None))
+        elif where == "recorder_video":  # its video write, in its own thread: raised from the next frame()
+            monkeypatch.setattr(rec, "_write", bad)
         elif where == "controller":
             monkeypatch.setattr(ctl, "send_rc", send_rc)
         t_fault = time.monotonic()
@@ -635,7 +638,8 @@ def test_an_exception_in_a_pass_hovers_within_a_control_period_and_is_counted(wh
     assert t_safe is not None and t_safe - t_fault <= PERIOD_S + 0.02 + SLACK_S
     assert not h.ok and h.fault_active and h.faults >= 1 and h.state == "fault"
     counted = [t for t in h.threads if t.errors]
-    assert counted and all(where in (t.last_error or "") or "OSError" in (t.last_error or "") for t in counted)
+    assert counted and all(where.split("_")[0] in (t.last_error or "") or "OSError" in (t.last_error or "")
+                           for t in counted)
     if thread is not None:
         assert h.thread(thread).errors >= 1 and h.thread(thread).alive   # the thread lives on
     assert pipe.stats.faults >= 1
@@ -708,20 +712,26 @@ def test_a_dead_capture_thread_is_a_lasting_fault_hover_then_land(caplog):
     assert "camera unplugged" in caplog.text and "no more frames" in caplog.text
 
 
-def test_a_stalled_source_is_lost_video():
+def test_a_stalled_source_is_lost_video(caplog):
     ctl = RecordingController()
     stall = threading.Event()
     pipe = Pipeline(endless_source(stall=stall), CLEAR, ctl, lambda t: (0, 30, 0, 0),
                     safety=SafetyConfig(video_timeout_s=0.4))
-    with pipe:
+    with caplog.at_level(logging.WARNING, logger="fastobstacle.runtime.pipeline.loop"), pipe:
         started(pipe)
         t_fault = time.monotonic()
         stall.set()
         assert wait_until(lambda: pipe.state == "video_lost", 3.0)
         t_safe = first_hover_after(ctl, t_fault)
+        h = pipe.health()
         stall.clear()
         assert wait_until(lambda: pipe.state == "ok", 3.0)       # frames again: flying again
+        assert wait_until(lambda: pipe.health().ok, 1.0)
     assert t_safe is not None and t_safe - t_fault <= 0.4 + 0.02 + PERIOD_S + SLACK_S
+    # A stall is no exception (nothing to count): lost video, seen in the capture thread's age and the state.
+    assert not h.ok and h.state == "video_lost" and h.thread("capture").last_pass_age_s >= 0.4
+    assert h.thread("capture").alive and h.faults == 0
+    assert "safety state: video_lost" in caplog.text
 
 
 def test_a_stalled_perception_thread_is_caught_by_the_watchdog(caplog):

@@ -133,6 +133,8 @@ Pilot = Callable[[float], RC]
 
 #: The pipeline's threads, in :meth:`Pipeline.health`'s order.
 THREADS = ("capture", "perception", "control", "watchdog")
+#: Safety states of a loop working as it should (an obstacle is the loop doing its job).
+NOMINAL_STATES = ("ok", "obstacle", "disabled")
 #: How often the watchdog looks (s).
 WATCHDOG_PERIOD_S = 0.05
 
@@ -161,7 +163,8 @@ class PipelineHealth:
     """:meth:`Pipeline.health`: every thread, the safety state and an overall verdict."""
 
     #: True while every thread runs (or ended normally), none is stalled, no fault is active, no ``perceive``
-    #: failed within ``fault_hold_s`` and the drone is not in ``land_unconfirmed``.
+    #: failed within ``fault_hold_s`` and the safety state is a nominal one (:data:`NOMINAL_STATES`: not lost
+    #: video or link, not a fault, not landing).
     ok: bool
     state: str
     threads: tuple[ThreadHealth, ...]
@@ -359,7 +362,7 @@ class Pipeline:
         started = bool(self._threads)
         running_ok = all(t.alive or self._stat[t.name].ended_normally or self._stop.is_set() for t in threads)
         ok = (started and running_ok and not any(t.stalled or t.dead for t in threads) and not fault
-              and not recent_perceive_error and self.state not in ("fault", "land_unconfirmed"))
+              and not recent_perceive_error and self.state in NOMINAL_STATES)
         return PipelineHealth(ok, self.state, tuple(threads), landing, self.stats.faults, fault, self.mailbox.dropped)
 
     @property
