@@ -125,6 +125,20 @@ def test_link_lost_while_landing_is_unconfirmed_no_rc_follows_and_the_drone_land
     assert ctl.landing_report().confirmed_by == "height"
 
 
+def test_after_a_takeoff_the_next_land_starts_the_machine_again(flying):
+    fake, link, ctl = flying
+    ctl.land()
+    assert wait_until(lambda: ctl.landing_status() == "landed", LANDING.timeout_s + SLACK_S)
+    ctl.land()                                                    # landed: nothing more to do
+    assert ctl.lands == 1
+    ctl.takeoff()
+    assert ctl.landing_status() == "idle" and fake.kinematics().mode == "flying"
+    ctl.send_rc(0, 0, 0, 0)                                       # flying again: rc goes out again
+    assert wait_until(lambda: fake.counters.rc_accepted == 4, 2.0)
+    ctl.land()
+    assert ctl.lands == 2 and wait_until(lambda: ctl.landing_status() == "landed", LANDING.timeout_s + SLACK_S)
+
+
 def test_landing_config_validates():
     with pytest.raises(TypeError, match="attempt_timeout_s"):
         LandingConfig(attempt_timeout_s=1.5)

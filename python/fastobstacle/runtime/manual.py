@@ -116,7 +116,7 @@ def fly_tello(*, out: Path, preset: str = "path", stop_distance: float = 1.5, sa
             pipe = Pipeline(TelloSource(link), perceive, controller, pilot, safety=safety,
                             on_record=rec.record, on_frame=on_frame, on_command=rec.command)
             if headless:
-                link.takeoff()
+                controller.takeoff()
             pipe.start()
             try:
                 t0 = time.monotonic()
@@ -139,7 +139,7 @@ def fly_tello(*, out: Path, preset: str = "path", stop_distance: float = 1.5, sa
                     if act == "quit":
                         break
                     if act == "takeoff":
-                        threading.Thread(target=link.takeoff, daemon=True).start()
+                        threading.Thread(target=controller.takeoff, daemon=True).start()
                     elif act == "land":
                         controller.land()
                     elif isinstance(act, tuple) and keys is not None:

@@ -128,8 +128,21 @@ class TelloController:
         """``rc 0 0 0 0`` unless landing."""
         self.send_rc(0, 0, 0, 0)
 
+    def takeoff(self) -> None:
+        """The link's ``takeoff``; a landing that ended (landed or unconfirmed) is forgotten, so the next
+        :meth:`land` starts the machine again. Refused while landing."""
+        if self._status == LANDING:
+            raise RuntimeError("takeoff: a landing is in progress")
+        takeoff = getattr(self.link, "takeoff", None)
+        if not callable(takeoff):
+            raise TypeError(f"link: {type(self.link).__name__} has no takeoff()")
+        takeoff()
+        with self._lock:
+            self._status = LANDING_IDLE
+
     def land(self) -> None:
-        """Starts the landing machine (once: a landing in progress or done is not started again)."""
+        """Starts the landing machine (once: a landing in progress or done is not started again until
+        :meth:`takeoff`)."""
         with self._lock:
             if self._status in (LANDING, LANDED, LAND_UNCONFIRMED):
                 return
