@@ -322,10 +322,19 @@ class RunResult:
     collision_with: str | None = None
     #: ``model`` perception with the motion-parallax cue beside the depth model.
     motion_cue: bool = False
+    #: Annotated-video frames the recorder dropped because its video thread was behind (never the loop's frames).
+    video_frames_dropped: int = 0
+    #: Faults of the loop (exceptions, dead or stalled threads) and the safety state at the end.
+    faults: int = 0
+    stopped_by: str = ""
     files: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+#: Safety states in which a still drone counts as stopped by the policy.
+STOPPED_STATES = ("obstacle", "video_lost", "link_lost", "fault", "landing", "landed", "land_unconfirmed")
 
 
 class SimSession:
@@ -343,8 +352,9 @@ class SimSession:
         self.camera = sim.CameraConfig(w, h)
         self.hooks = SimHooks(self.camera, body_radius=config.body_radius)
         if fake_config is None:
-            fake_config = FakeTelloConfig(command_port=0, state_port=_free_port(), video_port=_free_port(),
-                                          video_size=(w, h), fps=config.fps)
+            # Every port is the system's choice, held from the bind on: FakeTello's command port, and the
+            # link's state and video ports, which it names to the drone with the SDK's port command.
+            fake_config = FakeTelloConfig(command_port=0, state_port=0, video_port=0, video_size=(w, h), fps=config.fps)
         self.fake = FakeTello(fake_config, render=self.hooks.render, world=self.hooks)
         self.fake.start()
         try:
@@ -388,7 +398,6 @@ class SimSession:
         ocfg = obstacle_config(cfg.preset, stop_distance=cfg.stop_distance)
         self.hooks.set_scene(scenario.scene)
         self.fake.reset(position=scenario.start, yaw=0.0)
-        n0 = len(self.fake.collisions)
         # Let a few frames of the new scene through the encoder and decoder before the loop starts.
         f0 = self.hooks.frames
         deadline = time.monotonic() + 3.0
@@ -398,6 +407,15 @@ class SimSession:
         motion = cfg.motion_cue and cfg.perception == "model"
         name = f"{scenario.name}-{'on' if safety else 'off'}-{cfg.perception}{'+motion' if motion else ''}-{cfg.preset}"
         rec = FlightRecorder(out, name, fps=cfg.fps, config=ocfg, video=cfg.record_video) if out is not None else None
+        try:   # the recorder never outlives the run, whatever happens in it
+            return self._run(scenario, safety, cfg, ocfg, name, motion, rec)
+        finally:
+            if rec is not None:
+                rec.close()
+
+    def _run(self, scenario: Scenario, safety: bool, cfg: FlyConfig, ocfg: ObstacleConfig, name: str, motion: bool,
+             rec: FlightRecorder | None) -> RunResult:
+        n0 = len(self.fake.collisions)
         safety_cfg = replace(cfg.safety, enabled=safety)
         controller = TelloController(self.link)
         pilot_rc = (0, cfg.speed, 0, 0)
@@ -428,7 +446,7 @@ class SimSession:
                 if len(self.fake.collisions) > n0:
                     outcome = "collision"
                     break
-                if safety and pipe.state in ("obstacle", "video_lost", "link_lost", "landed") and speed < cfg.still_mps:
+                if safety and pipe.state in STOPPED_STATES and speed < cfg.still_mps:
                     still_since = t if still_since is None else still_since
                     if t - still_since >= cfg.settle_s:
                         outcome = "stopped"
@@ -439,7 +457,7 @@ class SimSession:
                     break
         finally:
             stats = pipe.stop()
-            self.link.hover()
+            controller.hover()   # not while landing: an rc would reset the drone's own auto-land
             controller.join()
         k = self.fake.kinematics()
         if outcome == "collision":
@@ -462,7 +480,9 @@ class SimSession:
             latency_mean_ms=round(float(np.nanmean(lat)), 2), latency_p95_ms=round(float(np.nanpercentile(lat, 95)), 2),
             perception_ms_mean=round(float(np.nanmean(per)), 2), frames_captured=stats.frames_captured,
             frames_processed=stats.frames_processed, frames_dropped=stats.frames_dropped,
-            collision_with=self.hooks.nearest_category(end_pos) if outcome == "collision" else None, motion_cue=motion)
+            collision_with=self.hooks.nearest_category(end_pos) if outcome == "collision" else None, motion_cue=motion,
+            video_frames_dropped=rec.video_frames_dropped if rec is not None else 0, faults=stats.faults,
+            stopped_by=pipe.state)
         if rec is not None:
             rec.summary(res.to_dict())
             rec.close()
@@ -482,14 +502,6 @@ class SimSession:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-def _free_port() -> int:
-    import socket
-
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def summarize(results: list[RunResult]) -> dict:

@@ -32,19 +32,37 @@ class Faults:
     reply_delay_s: float = 0.0
     #: No video datagrams while True; the stream resumes with a key frame.
     video_frozen: bool = False
+    #: Command words (``"land"``, ``"takeoff"``, ``"battery?"``, …) whose replies are dropped: the command
+    #: is carried out, its reply never comes.
+    drop_replies_to: tuple[str, ...] = ()
+    #: Command words answered ``error`` at once and not carried out.
+    error_replies_to: tuple[str, ...] = ()
+    #: The link is down: nothing that arrives is carried out or answered (it is still logged in
+    #: :attr:`FakeTello.received`, as what the client sent), and no state or video goes out. The drone's
+    #: own auto-land (``auto_land_s`` without a command reaching it) then takes over.
+    link_down: bool = False
 
     def __post_init__(self) -> None:
         for name in ("reply_loss", "state_loss"):
             check_probability(getattr(self, name), name)
         check_positive(self.reply_delay_s, "reply_delay_s", allow_zero=True)
         check_bool(self.video_frozen, "video_frozen")
+        check_bool(self.link_down, "link_down")
+        for name in ("drop_replies_to", "error_replies_to"):
+            words = getattr(self, name)
+            if isinstance(words, str) or not all(isinstance(w, str) for w in words):
+                raise TypeError(f"{name}: expected a tuple of command words, got {words!r}")
+            object.__setattr__(self, name, tuple(words))
 
 
 @dataclass(frozen=True)
 class FakeTelloConfig:
     """How FakeTello listens, streams and flies. Ports: ``command_port`` is FakeTello's own (0 = let the
     system choose; read :attr:`FakeTello.command_port`); ``state_port`` and ``video_port`` are the
-    client's, where state and video are sent (the drone's defaults, 8890 and 11111)."""
+    client's, where state and video are sent (the drone's defaults, 8890 and 11111); 0 = not known yet: nothing
+    is sent there until the client names its ports with the SDK's ``port <state> <video>`` command (what
+    :class:`~fastobstacle.runtime.tello.link.TelloLink` does when its own ports are 0, so that no test has to
+    pick a free port by binding, closing and binding again)."""
 
     command_port: int = DEFAULT_COMMAND_PORT
     state_port: int = 8890
@@ -91,8 +109,8 @@ class FakeTelloConfig:
 
     def __post_init__(self) -> None:
         check_port(self.command_port, "command_port", allow_zero=True)
-        check_port(self.state_port, "state_port", allow_zero=False)
-        check_port(self.video_port, "video_port", allow_zero=False)
+        check_port(self.state_port, "state_port", allow_zero=True)
+        check_port(self.video_port, "video_port", allow_zero=True)
         try:
             w, h = self.video_size
         except (TypeError, ValueError):

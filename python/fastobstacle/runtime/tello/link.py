@@ -1,5 +1,11 @@
 """TelloLink: a Tello drone through the real djitellopy 2.5, with configurable host and ports, keep-alive,
-clamped integer rc, fault detection, reconnect and a shutdown that never hangs.
+clamped integer rc, fault detection, reconnect and a shutdown that never hangs (``close()`` waits at most
+``shutdown_timeout_s`` behind a command still waiting for its reply).
+
+Ports 0 (``state_port``, ``video_port``): the link binds free ports and keeps them, and names them to the drone
+with ``port <state> <video>`` after ``command``; the video socket is then read by the link's
+:class:`~fastobstacle.runtime.tello._djitellopy.UdpVideoSource`, which djitellopy's PyAV decoder opens like a
+file instead of binding ``udp://@host:port`` itself, and which ends the decoder by end-of-file on close.
 
 Why djitellopy needs care here (SPEC §4). djitellopy 2.5 keeps one module-global UDP socket for every
 ``Tello``, bound to local port 8889 on all addresses, started together with two receiver threads that run
@@ -73,7 +79,10 @@ class TelloLinkConfig:
     host: str = TELLO_ADDRESS
     #: The drone's command port (the Tello's is 8889; FakeTello's is its ``command_port``).
     command_port: int = 8889
-    #: Local ports the drone sends state and video to (the Tello's fixed 8890 and 11111).
+    #: Local ports the drone sends state and video to (the Tello's fixed 8890 and 11111). 0: the link binds a
+    #: free port itself and names it to the drone with ``port <state> <video>`` after ``command`` (SDK 3.0 and
+    #: FakeTello; the SDK 2.0 Tello answers ``error`` and connect() fails saying so). With ``video_port=0`` the
+    #: link also reads the video socket itself and hands its datagrams to djitellopy's PyAV decoder.
     state_port: int = 8890
     video_port: int = 11111
     #: Local address to bind; None: 127.0.0.1 for a loopback host, else all addresses (the drone's Wi-Fi).
@@ -111,8 +120,8 @@ class TelloLinkConfig:
         if self.bind_host is not None:
             check_host(self.bind_host, "bind_host")
         check_port(self.command_port, "command_port")
-        check_port(self.state_port, "state_port")
-        check_port(self.video_port, "video_port")
+        check_port(self.state_port, "state_port", allow_zero=True)
+        check_port(self.video_port, "video_port", allow_zero=True)
         check_seconds(self.command_timeout_s, "command_timeout_s", integer=True)
         check_seconds(self.takeoff_timeout_s, "takeoff_timeout_s", integer=True)
         check_seconds(self.shutdown_timeout_s, "shutdown_timeout_s", integer=True)
@@ -225,6 +234,7 @@ class TelloLink:
         self._last_error: str | None = None
         self._state_was_ok = True
         self._video_was_ok = True
+        self._keepalive_paused = False
 
     # ------------------------------------------------------------------ life cycle
     @property
@@ -237,6 +247,17 @@ class TelloLink:
     @property
     def connected(self) -> bool:
         return self._tello is not None
+
+    @property
+    def state_port(self) -> int:
+        """The local state port (the system's choice when the config said 0)."""
+        return self.sockets.state_port
+
+    @property
+    def video_port(self) -> int:
+        """The local video port (the system's choice when the config said 0)."""
+        s = self.sockets
+        return s.video_port if s.video_port else self.config.video_port
 
     @property
     def sockets(self) -> DjiSockets:
@@ -255,15 +276,20 @@ class TelloLink:
         if cfg.djitellopy_log_level is not None:
             _dji()   # importing djitellopy sets its logger to INFO; set ours after that
             logging.getLogger("djitellopy").setLevel(cfg.djitellopy_log_level)
-        self._sockets = DjiSockets(cfg.host, cfg.command_port, cfg.state_port, local)
+        self._sockets = DjiSockets(cfg.host, cfg.command_port, cfg.state_port, local,
+                                   video_port=0 if cfg.video_port == 0 else None)
         try:
-            self._tello = _link_tello_class()(cfg.host, cfg.command_port, cfg.video_port, local, cfg.retry_count)
+            s = self._sockets
+            self._tello = _link_tello_class()(cfg.host, cfg.command_port, s.video_port or cfg.video_port, local,
+                                              cfg.retry_count, video_socket=s.video_socket)
             err: Exception | None = None
             for attempt in range(cfg.connect_attempts):
                 # What djitellopy's connect() does — "command", then wait for a state packet — but with the
                 # link's time-out: connect() itself waits djitellopy's fixed 7 s for the reply.
                 try:
                     self._control("command", cfg.command_timeout_s, retries=1)
+                    if cfg.state_port == 0 or cfg.video_port == 0:   # name the ports we bound
+                        self._control(f"port {self.state_port} {self.video_port}", cfg.command_timeout_s, retries=1)
                 except TelloLinkError as exc:
                     err = exc
                     log.warning("connect attempt %d of %d: %s", attempt + 1, cfg.connect_attempts, exc)
@@ -299,7 +325,9 @@ class TelloLink:
 
     def close(self) -> None:
         """Lands if flying (one try), stops the video, stops every thread and closes the sockets, each step
-        bounded by ``shutdown_timeout_s``. Idempotent."""
+        bounded by ``shutdown_timeout_s``. Idempotent. Behind a command still waiting for its reply (a
+        landing waits up to ``takeoff_timeout_s``) it waits at most ``shutdown_timeout_s`` for it, then sends
+        nothing more and tears down: close() returns within about ``shutdown_timeout_s`` + 0.5 s then."""
         tello = self._tello
         if tello is None:
             return
@@ -311,7 +339,7 @@ class TelloLink:
                 except TelloLinkError as exc:
                     log.warning("close: land failed: %s", exc)
             self._stop_video_reader()
-            if tello.stream_on:
+            if tello.stream_on and not self._cmd_lock.locked():   # not again behind a command in flight
                 try:
                     self._control("streamoff", cfg.shutdown_timeout_s, retries=1, closing=True)
                 except TelloLinkError as exc:
@@ -361,7 +389,12 @@ class TelloLink:
         quick, and a misread reply costs nothing there)."""
         tello = self.tello
         s = self.sockets
-        with self._cmd_lock:
+        # Closing never waits behind a command in flight (a take-off or landing waits up to
+        # takeoff_timeout_s for its reply): at most shutdown_timeout_s for the lock, then it gives up.
+        if not self._cmd_lock.acquire(timeout=self.config.shutdown_timeout_s if closing else -1):
+            raise TelloTimeout(f"command {command!r}: another command is still waiting for its reply after "
+                               f"{self.config.shutdown_timeout_s} s; not sent")
+        try:
             if closing:
                 self._dji_drone()["responses"].clear()
             else:
@@ -377,6 +410,8 @@ class TelloLink:
                 self._event("command_timeout", float(timeout), command)
                 raise TelloTimeout(f"command {command!r}: no reply from {self.config.host} within {timeout} s")
             return reply
+        finally:
+            self._cmd_lock.release()
 
     def _control(self, command: str, timeout: int, *, retries: int | None = None, closing: bool = False) -> None:
         last: TelloLinkError | None = None
@@ -405,12 +440,40 @@ class TelloLink:
         return reply
 
     def takeoff(self) -> None:
+        self._keepalive_paused = False
         self._control("takeoff", self.config.takeoff_timeout_s)
         self.tello.is_flying = True
 
     def land(self) -> None:
         self._control("land", self.config.takeoff_timeout_s)
         self.tello.is_flying = False
+
+    def land_once(self, timeout: int) -> str:
+        """One ``land`` and the drone's reply text (``ok``, ``error …``) within ``timeout`` whole seconds;
+        raises :class:`TelloTimeout` when none came. The landing state machine of
+        :class:`~fastobstacle.runtime.tello.controller.TelloController` retries it and confirms by height."""
+        check_seconds(timeout, "timeout", integer=True)
+        reply = self._request("land", timeout)
+        if reply.strip().lower() == "ok":
+            self.tello.is_flying = False
+        return reply
+
+    def height_cm(self) -> tuple[int | None, float]:
+        """``h`` of the newest state packet (cm above the take-off point) and that packet's age in s;
+        ``(None, inf)`` before the first."""
+        state = self.state()
+        h = state.get("h")
+        return (int(h) if isinstance(h, (int, float)) else None), self.state_age()
+
+    def mark_landed(self) -> None:
+        """The drone was seen on the ground (by its height): close() then does not send ``land`` again."""
+        if self._tello is not None:
+            self._tello.is_flying = False
+
+    def pause_keepalive(self, paused: bool = True) -> None:
+        """Stops (or resumes) the keep-alive. While landing nothing but ``land`` may go out, so that a lost link
+        still gets the drone's own auto-land (15 s without a command); :meth:`takeoff` resumes it."""
+        self._keepalive_paused = bool(paused)
 
     def emergency(self) -> None:
         """Motors off at once (no reply awaited: it must not wait behind anything)."""
@@ -470,6 +533,9 @@ class TelloLink:
         # On a silent stream (video lost, drone gone) it would wait in PyAV forever, holding the video port,
         # so hand it a few frames of our own over loopback: it decodes one, sees the flag and ends.
         reader.stop()
+        source = getattr(self._tello, "video_source", None)
+        if source is not None:   # our own video socket: end its stream, and the decoder ends with it
+            source.stop()
         reader.worker.join(timeout=0.3)
         if reader.worker.is_alive():
             with self._state_lock:
@@ -544,7 +610,8 @@ class TelloLink:
             try:
                 self._poll_frame()
                 self._watch_faults()
-                if cfg.keepalive_s is not None and time.monotonic() - self._last_sent > cfg.keepalive_s:
+                if (cfg.keepalive_s is not None and not self._keepalive_paused
+                        and time.monotonic() - self._last_sent > cfg.keepalive_s):
                     self._keepalive()
             except Exception:   # the monitor must outlive any one bad pass
                 log.exception("TelloLink monitor pass failed")
