@@ -365,7 +365,13 @@ def test_training_provenance_names_data_by_its_generator(tmp_path):
     split.mkdir(parents=True)
     (split.parent / "meta.json").write_text(json.dumps({"kind": "depth", "seed": 1, "splits": {"train": 4}}))
     assert data_record(split) == {"kind": "depth", "seed": 1, "splits": {"train": 4}, "split": "train"}
-    assert data_record(tmp_path) == {}
+    empty = tmp_path / "nothing"
+    empty.mkdir()
+    assert data_record(empty) == {}
+    # a folder of data sets (shards written by many workers) records each of them
+    shards = data_record(tmp_path)["shards"]
+    assert [s["shard"] for s in shards] == ["fo-det/train", "simdepth"]
+    assert shards[0]["kind"] == "drones" and shards[1]["kind"] == "depth"
 
 
 def test_stamp_script_is_what_the_shipped_files_carry(tmp_path):

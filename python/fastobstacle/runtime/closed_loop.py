@@ -297,7 +297,7 @@ class RunResult:
     safety: bool
     perception: str
     preset: str
-    outcome: str              # "collision", "stopped" or "timeout"
+    outcome: str              # "collision", "stopped" (by a confirmed obstacle), "halted" (at rest for another cause) or "timeout"
     collided: bool
     #: Distance from the body to the nearest obstacle where the run ended (m); at the collision it is ≤ 0.
     clearance_m: float
@@ -326,6 +326,8 @@ class RunResult:
     video_frames_dropped: int = 0
     #: Faults of the loop (exceptions, dead or stalled threads) and the safety state at the end.
     faults: int = 0
+    #: The safety state that held the drone still at the end ("obstacle" for a policy stop; "video_lost",
+    #: "fault", … for a halt that is not one); empty when it never came to rest.
     stopped_by: str = ""
     files: list[str] = field(default_factory=list)
 
@@ -333,7 +335,8 @@ class RunResult:
         return asdict(self)
 
 
-#: Safety states in which a still drone counts as stopped by the policy.
+#: Safety states in which a still drone has come to rest; only "obstacle" (with a confirmed obstacle) counts as the
+#: policy stopping it, the others (a lost video, a fault, a landing) are "halted".
 STOPPED_STATES = ("obstacle", "video_lost", "link_lost", "fault", "landing", "landed", "land_unconfirmed")
 
 
@@ -427,6 +430,7 @@ class SimSession:
         confirmed_at = clear_at_confirm = x_at_confirm = ahead_at_confirm = None
         outcome = "timeout"
         still_since = None
+        stop_cause = ""
         t0 = time.monotonic()
         pipe.start()
         try:
@@ -449,7 +453,10 @@ class SimSession:
                 if safety and pipe.state in STOPPED_STATES and speed < cfg.still_mps:
                     still_since = t if still_since is None else still_since
                     if t - still_since >= cfg.settle_s:
-                        outcome = "stopped"
+                        stop_cause = pipe.state
+                        # Only a confirmed obstacle is the policy stopping the drone; a lost video, a fault or
+                        # a landing also brings it to rest, and is counted apart.
+                        outcome = "stopped" if stop_cause == "obstacle" and confirmed_at is not None else "halted"
                         break
                 else:
                     still_since = None
@@ -482,7 +489,7 @@ class SimSession:
             frames_processed=stats.frames_processed, frames_dropped=stats.frames_dropped,
             collision_with=self.hooks.nearest_category(end_pos) if outcome == "collision" else None, motion_cue=motion,
             video_frames_dropped=rec.video_frames_dropped if rec is not None else 0, faults=stats.faults,
-            stopped_by=pipe.state)
+            stopped_by=stop_cause)
         if rec is not None:
             rec.summary(res.to_dict())
             rec.close()
@@ -515,7 +522,8 @@ def summarize(results: list[RunResult]) -> dict:
         conf = [r.confirmed_at_s for r in rs if r.confirmed_at_s is not None]
         out[key] = {
             "runs": len(rs), "stopped": len(stopped), "collisions": sum(r.collided for r in rs),
-            "timeouts": sum(r.outcome == "timeout" for r in rs),
+            "halted": sum(r.outcome == "halted" for r in rs), "timeouts": sum(r.outcome == "timeout" for r in rs),
+            "stop_causes": {c: sum(r.stopped_by == c for r in rs) for c in sorted({r.stopped_by for r in rs if r.stopped_by})},
             "stop_clearance_m": _describe([r.clearance_m for r in stopped]),
             "stop_free_ahead_m": _describe([r.free_ahead_m for r in stopped]),
             "free_ahead_at_confirm_m": _describe([r.free_ahead_at_confirm_m for r in rs if r.free_ahead_at_confirm_m is not None]),
