@@ -54,6 +54,19 @@ def align_prediction(pred: np.ndarray, gt: np.ndarray, valid: np.ndarray, how: s
     raise InvalidInputError(f"align: expected one of {', '.join(ALIGNS)}, got {how!r}")
 
 
+def _pair(pred: np.ndarray, gt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Both maps as float64, 2-D, ``pred`` resized to ``gt``'s shape (bilinear) if they differ."""
+    pred = np.asarray(pred, np.float64)
+    gt = np.asarray(gt, np.float64)
+    if pred.ndim != 2 or gt.ndim != 2:
+        raise InvalidInputError(f"pred/gt: expected 2-D depth maps, got shapes {pred.shape} and {gt.shape}")
+    if pred.shape != gt.shape:
+        import cv2
+
+        pred = cv2.resize(pred, (gt.shape[1], gt.shape[0]), interpolation=cv2.INTER_LINEAR)
+    return pred, gt
+
+
 @dataclass
 class DepthMetrics:
     """Accumulates pixel sums over images; :meth:`result` gives the pooled metrics."""
@@ -74,14 +87,7 @@ class DepthMetrics:
 
     def update(self, pred: np.ndarray, gt: np.ndarray, mask: np.ndarray | None = None) -> None:
         """Adds one image. ``pred`` is resized to ``gt``'s shape if they differ (bilinear)."""
-        pred = np.asarray(pred, np.float64)
-        gt = np.asarray(gt, np.float64)
-        if pred.ndim != 2 or gt.ndim != 2:
-            raise InvalidInputError(f"pred/gt: expected 2-D depth maps, got shapes {pred.shape} and {gt.shape}")
-        if pred.shape != gt.shape:
-            import cv2
-
-            pred = cv2.resize(pred, (gt.shape[1], gt.shape[0]), interpolation=cv2.INTER_LINEAR)
+        pred, gt = _pair(pred, gt)
         valid = np.isfinite(gt) & (gt >= self.min_depth) & (gt <= self.max_depth) & np.isfinite(pred)
         if mask is not None:
             valid &= np.asarray(mask, bool)
@@ -139,14 +145,7 @@ def spearman(pred: np.ndarray, gt: np.ndarray, valid: np.ndarray | None = None) 
     how well a depth map *orders* the scene, whatever its scale or any monotone distortion — the fair measure
     for a relative model, and a hard one for a metric model that only gets the mean right. ``pred`` is resized
     to ``gt``'s shape (bilinear) if they differ. NaN when fewer than 2 pixels, or either side is constant."""
-    pred = np.asarray(pred, np.float64)
-    gt = np.asarray(gt, np.float64)
-    if pred.ndim != 2 or gt.ndim != 2:
-        raise InvalidInputError(f"pred/gt: expected 2-D depth maps, got shapes {pred.shape} and {gt.shape}")
-    if pred.shape != gt.shape:
-        import cv2
-
-        pred = cv2.resize(pred, (gt.shape[1], gt.shape[0]), interpolation=cv2.INTER_LINEAR)
+    pred, gt = _pair(pred, gt)
     ok = np.isfinite(pred) & np.isfinite(gt)
     if valid is not None:
         ok &= np.asarray(valid, bool)
