@@ -15,6 +15,8 @@ flight with a missed collision is a false negative (FN), else one with a false e
 Modes: ``model-<preset>`` = RGB → the shipped depth model → Algorithm 1 with that preset;
 ``model+motion-<preset>`` = that, or the motion-parallax cue (:mod:`fastobstacle.parallax`, fed the
 trajectory's forward speed) — the flying default's perception (``fastobstacle.fly.fused_perception``);
+``model+motion+ttc-<preset>`` = that, or the time-to-contact cue (:mod:`fastobstacle.obstacles.approach`:
+something coming at the hovering camera);
 ``oracle-<preset>`` = the renderer's true depth → Algorithm 1 (what perfect depth would give: an upper bound
 for the algorithm, not a result of the model).
 """
@@ -38,6 +40,7 @@ from fastobstacle._validate import check_int, check_number
 from fastobstacle.obstacles.config import ObstacleConfig, obstacle_config
 from fastobstacle.obstacles.algorithm1 import ObstacleDetector
 from fastobstacle.obstacles.parallax import MotionParallax, ParallaxConfig
+from fastobstacle.obstacles.approach import ApproachCue
 from fastobstacle.obstacles.debounce import debounce_events
 from fastobstacle.parallel import Runner, atomic_write_text, run_items
 
@@ -49,7 +52,7 @@ COUNTS = {"static": 24, "walls_windows": 10, "moving_hover": 54, "moving_flying"
 PAPER = {"flights": 112, "correct": 96, "fp": 1, "fn": 15}
 DEFAULT_MODES = ("model-reference", "model-center", "model-path", "model+motion-path", "oracle-reference", "oracle-center",
                  "oracle-path")
-SOURCES = ("model", "model+motion", "oracle")
+SOURCES = ("model", "model+motion", "model+motion+ttc", "oracle")
 
 
 @dataclass(frozen=True)
@@ -165,7 +168,7 @@ def check_modes(modes: tuple[str, ...]) -> None:
     for m in modes:
         src, _, preset = m.partition("-")
         if src not in SOURCES:
-            raise InvalidInputError(f"modes: {m!r} must start with 'model-', 'model+motion-' or 'oracle-'")
+            raise InvalidInputError(f"modes: {m!r} must start with one of {', '.join(repr(s + '-') for s in SOURCES)}")
         obstacle_config(preset)   # names the preset if it is wrong
 
 
@@ -194,11 +197,13 @@ def run_flight(spec: FlightSpec) -> dict:
     modes = spec.modes
     camera = sim.CameraConfig(spec.width, spec.height)
     model = _depth_model(spec.threads) if any(m.startswith("model") for m in modes) else None
-    motion = any(m.startswith("model+motion-") for m in modes)
+    motion = any(m.startswith("model+motion") for m in modes)
+    ttc = any(m.startswith("model+motion+ttc-") for m in modes)
     dets = _detectors(tuple(sorted({_source_of(m) for m in modes})), spec.stop_distance, spec.overrides)
     t_render = t_model = t_alg = t_motion = 0.0
     flight = sim.make_flight(spec.category, spec.seed, clearance=spec.corridor_distance)
     parallax = MotionParallax(ParallaxConfig(stop_distance=spec.stop_distance), camera=camera.pinhole()) if motion else None
+    approach = ApproachCue(camera=camera.pinhole()) if ttc else None
     times, gt = [], []
     raw: dict[str, list[bool]] = {m: [] for m in modes}
     a = time.perf_counter()
@@ -213,7 +218,9 @@ def run_flight(spec: FlightSpec) -> dict:
             depth_model = d if d.shape == (240, 320) else _resize(d)
         c = time.perf_counter()
         t_model += c - b
-        moving = parallax.update(frame.rgb, speed_mps=_forward_speed(flight.trajectory, t), t=t).obstacle if parallax else False
+        speed = _forward_speed(flight.trajectory, t)
+        moving = parallax.update(frame.rgb, speed_mps=speed, t=t).obstacle if parallax else False
+        coming = approach.update(frame.rgb, speed_mps=speed, t=t).obstacle if approach else False
         c2 = time.perf_counter()
         t_motion += c2 - c
         depth_true = np.where(np.isfinite(frame.depth), frame.depth, 60.0).astype(np.float32)
@@ -225,7 +232,8 @@ def run_flight(spec: FlightSpec) -> dict:
             assert depth is not None, key   # model modes are only planned when a model is loaded
             hits[key] = det.detect(depth).obstacle
         for m in modes:
-            raw[m].append(hits[_source_of(m)] or (moving and m.startswith("model+motion-")))
+            raw[m].append(hits[_source_of(m)] or (moving and m.startswith("model+motion"))
+                          or (coming and m.startswith("model+motion+ttc-")))
         a = time.perf_counter()
         t_alg += a - c2
     tt, gg = np.asarray(times), np.asarray(gt, bool)

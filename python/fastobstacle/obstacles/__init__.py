@@ -1,11 +1,17 @@
 """Is something in my path? Algorithm 1 (normalise, downscale, DBSCAN, nearest clusters, ROI) with its
-presets, the monocular detector (RGB → depth → Algorithm 1), the motion-parallax cue and their fusion.
+presets, the monocular detector (RGB → depth → Algorithm 1), the motion-parallax cue, the time-to-contact cue
+(something coming at the hovering drone) and their fusion.
 """
 
 from fastobstacle._lazy import attach
 
 _EXPORTS = {
     "algorithm1": ".algorithm1",
+    "approach": ".approach",
+    "ApproachConfig": ".approach",
+    "ApproachResult": ".approach",
+    "ApproachCue": ".approach",
+    "time_to_contact": ".approach",
     "ClusterStats": ".algorithm1",
     "ObstacleResult": ".algorithm1",
     "ObstacleDetector": ".algorithm1",

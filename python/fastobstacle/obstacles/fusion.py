@@ -17,6 +17,7 @@ from fastobstacle.obstacles.decision import Perceive, Perception
 
 if TYPE_CHECKING:
     from fastobstacle.geometry.camera import Pinhole
+    from fastobstacle.obstacles.approach import ApproachCue, ApproachResult
     from fastobstacle.obstacles.monocular import MonocularResult
     from fastobstacle.obstacles.parallax import MotionParallax, ParallaxResult
     from fastobstacle.obstacles.decision import Stamped
@@ -44,16 +45,17 @@ def monocular_perception(detector: MonocularDetector) -> Perceive:
 
 @dataclass(frozen=True)
 class FusedDetail:
-    """What :func:`fused_perception` saw in one frame: the depth model's verdict and the motion cue's (a
-    :class:`~fastobstacle.obstacles.decision.Decision`: an obstacle when either sees one, scored by the depth
-    model's ROI share)."""
+    """What :func:`fused_perception` saw in one frame: the depth model's verdict, the motion cue's and, when it
+    runs, the time-to-contact cue's (a :class:`~fastobstacle.obstacles.decision.Decision`: an obstacle when any
+    sees one, scored by the depth model's ROI share)."""
 
     monocular: MonocularResult
     parallax: ParallaxResult
+    approach: ApproachResult | None = None
 
     @property
     def obstacle(self) -> bool:
-        return bool(self.monocular.obstacle or self.parallax.obstacle)
+        return bool(self.monocular.obstacle or self.parallax.obstacle or (self.approach is not None and self.approach.obstacle))
 
     @property
     def score(self) -> float:
@@ -63,7 +65,10 @@ class FusedDetail:
     def timings_ms(self) -> dict[str, float]:
         m = float(self.monocular.timings_ms.get("total", 0.0))
         p = float(self.parallax.timings_ms.get("total", 0.0))
-        return {"monocular": m, "parallax": p, "total": m + p}
+        if self.approach is None:
+            return {"monocular": m, "parallax": p, "total": m + p}
+        a = float(self.approach.timings_ms.get("total", 0.0))
+        return {"monocular": m, "parallax": p, "approach": a, "total": m + p + a}
 
 
 def forward_speed(link: StateLink) -> float:
@@ -74,17 +79,22 @@ def forward_speed(link: StateLink) -> float:
         return 0.0
 
 
-def fused_perception(detector: MonocularDetector, parallax: MotionParallax, speed: Callable[[], float]) -> Perceive:
+def fused_perception(detector: MonocularDetector, parallax: MotionParallax, speed: Callable[[], float], *,
+                     approach: ApproachCue | None = None) -> Perceive:
     """``perceive(frame)``: the depth model → Algorithm 1, *or* the motion-parallax cue
     (:class:`fastobstacle.obstacles.parallax.MotionParallax`, fed ``speed()`` in m/s) — an obstacle when either
-    sees one. The depth model misses thin and oddly textured obstacles; the motion cue is blind while hovering
+    sees one; with ``approach`` (:class:`fastobstacle.obstacles.approach.ApproachCue`), *or* it too: the
+    time-to-contact cue sees what comes at the drone while it hovers, where the motion cue is blind. The
+    depth model misses thin and oddly textured obstacles; the motion cue is blind while hovering
     and on textureless walls: each covers the other's gap (README, "Flying"). The cue gets each frame's
     *capture* time, so model latency and dropped frames do not enter its travel integral (``speed()`` is read
     when the frame is judged: the newest state). ``Perception.score`` stays the depth model's ROI share."""
     def perceive(frame: Stamped) -> Perception:
         r = detector.detect(frame.frame, color="rgb")
-        p = parallax.update(frame.frame, speed_mps=speed(), t=frame.t_capture)
-        return Perception.of(FusedDetail(r, p))
+        v = speed()
+        p = parallax.update(frame.frame, speed_mps=v, t=frame.t_capture)
+        a = approach.update(frame.frame, speed_mps=v, t=frame.t_capture) if approach is not None else None
+        return Perception.of(FusedDetail(r, p, a))
     return perceive
 
 
