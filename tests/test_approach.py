@@ -323,3 +323,34 @@ def test_the_simulators_movers_coming_at_the_camera_are_flagged():
             beside += fired
     assert into >= n_into - 1 and correct >= n_into - 1
     assert beside <= 1
+
+
+def test_eval_flights_mode_ors_in_the_cue(monkeypatch):
+    """``eval flights --modes model+motion+ttc-path``: ``model+motion-path`` OR the cue, frame by frame. One
+    moving_hover flight of the plan with its mover rerouted at the camera (``sim.make_flight`` patched in this
+    process): the new mode flags it and is judged correct; its frames and ground truth are the other mode's."""
+    pytest.importorskip("mujoco")
+    from fastobstacle import sim
+    from fastobstacle.eval import flights as ef
+
+    plan = [p for p in ef.flight_plan(seed=0) if p[0] == "moving_hover"][:1]
+    make = sim.make_flight
+
+    def rerouted(category, seed, **kw):
+        f = make(category, seed, **kw)
+        mover = next(o for o in f.scene.obstacles if o.name == "mover")
+        assert mover.path is not None
+        path = sim.Path(((4.6, 0.0, 0.9), (0.75, 0.0, 0.9)), speed=mover.path.speed, mode="once", delay=0.5)
+        obstacles = tuple(replace(o, path=path) if o.name == "mover" else o for o in f.scene.obstacles)
+        return replace(f, scene=replace(f.scene, obstacles=obstacles))
+
+    monkeypatch.setattr(sim, "make_flight", rerouted)
+    res = ef.evaluate_flights(plan, modes=("model+motion-path", "model+motion+ttc-path"), threads=1)
+    fused, ttc = res["verdicts"]
+    assert ttc["mode"] == "model+motion+ttc-path" and ttc["frames"] == fused["frames"]
+    assert ttc["potential_collision"] and ttc["verdict"] == "correct" and ttc["detected_events"] >= 1
+    assert ttc["missed_events"] <= fused["missed_events"]
+    assert "model+motion+ttc" in ef.SOURCES and "model+motion+ttc-path" not in ef.DEFAULT_MODES
+    ef.check_modes(("model+motion+ttc-center",))
+    with pytest.raises(InvalidInputError, match="model\\+motion\\+ttc-"):
+        ef.check_modes(("ttc-path",))
