@@ -222,7 +222,7 @@ def run_flight(spec: FlightSpec) -> dict:
         moving = parallax.update(frame.rgb, speed_mps=speed, t=t).obstacle if parallax else False
         coming = approach.update(frame.rgb, speed_mps=speed, t=t).obstacle if approach else False
         c2 = time.perf_counter()
-        t_motion += c2 - c
+        t_motion += c2 - c   # both motion cues
         depth_true = np.where(np.isfinite(frame.depth), frame.depth, 60.0).astype(np.float32)
         if depth_true.shape != (240, 320):
             depth_true = _resize(depth_true)

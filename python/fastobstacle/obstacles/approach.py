@@ -18,13 +18,14 @@ How a frame is judged (:func:`time_to_contact`):
 2. Tracks that moved at least ``min_flow_px`` are the movers' (the still camera's background does not move);
    they are grouped by single linkage (``group_link_px``): one group per mover.
 3. Per group of at least ``min_points`` tracks, a least-squares fit ``flow = k · (a − FOE)`` (about the group's
-   centroid, two rounds dropping the worst tracks): ``s = 1 + k``, ``TTC = dt / k``.
+   centroid, up to three rounds dropping the worst tracks): ``s = 1 + k``, ``TTC = dt / k``.
 4. An obstacle when some group has ``TTC < max_ttc_s``, expands coherently (at least ``min_outward`` of its
    tracks move away from its centroid: a mover crossing the view translates, with half its tracks "inward"),
    is on a collision course (its FOE lies inside its bounding box widened by ``foe_margin`` of its size on each
    side: a mover coming straight on but beside the path expands about a focus off to the side of it) and
    overlaps the path region of the image (``path_roi``, the ``path`` preset's rows 0.35–0.75, columns 0.3–0.7).
-   A receding mover contracts (``k < 0``): never an obstacle.
+   A receding mover contracts (``k < 0``): never an obstacle. A stream (:class:`ApproachCue`) reports an
+   obstacle after ``min_hits`` such measurements in a row and releases it after ``release_s`` without.
 
 Assumptions, stated because they limit the cue: the camera neither translates nor rotates between the two
 frames (below ``max_speed_mps`` of forward speed the drone's own expansion is ignored; a faster drone is the
@@ -146,7 +147,7 @@ class ApproachResult:
     """One frame's verdict and the group it rests on (pixels of the newer frame)."""
 
     obstacle: bool
-    #: Seconds to contact of the group shown (``inf``: nothing expanding; negative never: a receding group is inf).
+    #: Seconds to contact of the group shown (``inf`` when nothing expands: no group, or a receding one).
     ttc_s: float
     #: ``(N, 2)`` pixel positions, in the newer frame, of the group shown: the one that made the obstacle, else
     #: the nearest to contact.
@@ -156,7 +157,8 @@ class ApproachResult:
     #: ``True`` when nothing was measured (the camera moving, the first frames) and ``obstacle`` is the
     #: stream's last verdict.
     held: bool
-    #: This frame's own measurement (a stream's ``obstacle`` is released only after ``release_s`` clear).
+    #: This frame's own measurement (a stream reports an obstacle after ``min_hits`` of them in a row and
+    #: releases it after ``release_s`` without).
     measured_obstacle: bool = False
     #: Scale change of the group between the frames (1: none).
     scale: float = 1.0
