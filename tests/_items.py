@@ -19,6 +19,21 @@ def slow_square(item: tuple[int, float]) -> int:
     return x * x
 
 
+def last_of_all(item: tuple[str, int, int]) -> int:
+    """Item 0 waits (up to 60 s) until every other item has left its mark, so it finishes last whatever the
+    workers' start-up times; the others mark and return."""
+    import time
+
+    folder, x, n = item
+    if x != 0:
+        (Path(folder) / f"done-{x}").touch()
+        return x * x
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not all((Path(folder) / f"done-{k}").exists() for k in range(1, n)):
+        time.sleep(0.01)
+    return 0
+
+
 def _first_time(marker: Path) -> bool:
     """True the first time it is called for ``marker`` in any process (O_EXCL makes it atomic)."""
     try:

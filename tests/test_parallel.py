@@ -49,15 +49,19 @@ def runs(folder: Path, x: int) -> int:
     return len(p.read_text().splitlines()) if p.exists() else 0
 
 
-def test_results_come_in_item_order_whatever_order_they_finish(runner):
-    # item 0 sleeps longest, so on two workers it finishes last
-    items = [(0, 0.4), (1, 0.0), (2, 0.1), (3, 0.0)]
+def test_results_come_in_item_order_whatever_order_they_finish(runner, tmp_path):
     seen = []
-    out = run_items(_items.slow_square, items, runner=runner, on_result=lambda i, r: seen.append((i, r)))
+    if runner.kind == "serial":
+        out = run_items(_items.slow_square, [(0, 0.05), (1, 0.0), (2, 0.0), (3, 0.0)], runner=runner,
+                        on_result=lambda i, r: seen.append((i, r)))
+        assert out == [0, 1, 4, 9] and seen == [(0, 0), (1, 1), (2, 4), (3, 9)]
+        return
+    # item 0 finishes only after all the others have (it waits for their marks): on two workers it is last
+    items = [(str(tmp_path), x, 4) for x in range(4)]
+    out = run_items(_items.last_of_all, items, runner=runner, on_result=lambda i, r: seen.append((i, r)))
     assert out == [0, 1, 4, 9]
     assert sorted(seen) == [(0, 0), (1, 1), (2, 4), (3, 9)]      # every item reported once, on the driver
-    if runner.kind != "serial":
-        assert seen[-1][0] == 0                                  # reported as they finished, not in order
+    assert seen[-1][0] == 0                                      # reported as they finished, not in order
 
 
 def test_no_items_give_no_results():
@@ -162,3 +166,16 @@ def test_atomic_write_leaves_no_temporary_file(tmp_path):
     atomic_write_text(p, json.dumps([2]))
     assert json.loads(p.read_text()) == [2]
     assert [f.name for f in tmp_path.iterdir()] == ["a.json"]
+
+
+def _node_ip(_: int) -> str:
+    import ray
+
+    return ray.util.get_node_ip_address()
+
+
+def test_a_local_cluster_lives_on_loopback(local_ray):
+    """Ray registers a node at the address of the machine's interface unless told it is alone: the local
+    cluster's node and its workers must all be on 127.0.0.1 (nothing beyond loopback)."""
+    assert [n["NodeManagerAddress"] for n in ray.nodes()] == ["127.0.0.1"]
+    assert set(run_items(_node_ip, range(4), runner=local_ray)) == {"127.0.0.1"}

@@ -169,34 +169,64 @@ def _retry_or_raise(index: int, item: Any, attempts: int, retries: int, exc: Bas
     log.warning("item %d failed (try %d of %d): %s: %s", index, attempts, retries + 1, type(exc).__name__, exc)
 
 
+#: Ray's switch between a one-machine cluster (every address 127.0.0.1) and a multi-node one (addresses of the
+#: machine's interfaces). A local cluster turns it off, so nothing of it listens or talks beyond loopback.
+_RAY_CLUSTER_ENV = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
+
+
 def ray_session(runner: Runner):
     """A context manager: connects to (or starts) the runner's Ray cluster and shuts the connection down after.
-    Nested uses share the outer connection."""
+    Nested uses share the outer connection. A local cluster lives on 127.0.0.1 only: its node, raylet and
+    workers register and listen there (Ray would otherwise take the address of the machine's network interface)."""
     import contextlib
-
-    ray = require("ray", "--ray (a Ray cluster)", extra="ray")
 
     @contextlib.contextmanager
     def session():
+        local = runner.ray == "local"
+        saved_env = os.environ.get(_RAY_CLUSTER_ENV)
+        if local:
+            os.environ[_RAY_CLUSTER_ENV] = "0"   # read by Ray when imported, and by every process it starts
+        ray = require("ray", "--ray (a Ray cluster)", extra="ray")
         if ray.is_initialized():
+            _restore_env(saved_env)
             yield ray
             return
+        constants = None
+        if local:
+            # Ray may have been imported before the variable was set: its driver-side switch too.
+            from ray._private import ray_constants as constants
+            saved_switch = constants.ENABLE_RAY_CLUSTER
+            constants.ENABLE_RAY_CLUSTER = False
         kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
         # Workers import fastobstacle the way this process did (a source checkout on PYTHONPATH, or the wheel).
-        env = {"env_vars": {"PYTHONPATH": os.pathsep.join(p for p in [str(Path(__file__).resolve().parents[1]),
-                                                                      os.environ.get("PYTHONPATH", "")] if p)}}
-        if runner.ray == "local":
-            kwargs.update(address="local", num_cpus=runner.workers, _node_ip_address="127.0.0.1", runtime_env=env)
+        env_vars = {"PYTHONPATH": os.pathsep.join(p for p in [str(Path(__file__).resolve().parents[1]),
+                                                              os.environ.get("PYTHONPATH", "")] if p)}
+        if local:
+            env_vars[_RAY_CLUSTER_ENV] = "0"
+            kwargs.update(address="local", num_cpus=runner.workers, _node_ip_address="127.0.0.1",
+                          runtime_env={"env_vars": env_vars})
         else:
             kwargs.update(address=runner.ray)
         log.info("connecting to Ray (%s)", runner.describe())
-        ray.init(**kwargs)
         try:
-            yield ray
+            ray.init(**kwargs)
+            try:
+                yield ray
+            finally:
+                ray.shutdown()
         finally:
-            ray.shutdown()
+            if constants is not None:
+                constants.ENABLE_RAY_CLUSTER = saved_switch
+            _restore_env(saved_env)
 
     return session()
+
+
+def _restore_env(saved: str | None) -> None:
+    if saved is None:
+        os.environ.pop(_RAY_CLUSTER_ENV, None)
+    else:
+        os.environ[_RAY_CLUSTER_ENV] = saved
 
 
 def _run_ray(fn, items, runner: Runner, on_result):
