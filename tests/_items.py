@@ -20,16 +20,15 @@ def slow_square(item: tuple[int, float]) -> int:
 
 
 def last_of_all(item: tuple[str, int, int]) -> int:
-    """Item 0 waits (up to 60 s) until every other item has left its mark, so it finishes last whatever the
-    workers' start-up times; the others mark and return."""
+    """Item 0 waits (up to 60 s) until the driver has reported every other item (the test's ``on_result`` leaves
+    a ``reported-K`` mark), so it finishes last whatever the workers' start-up times."""
     import time
 
     folder, x, n = item
     if x != 0:
-        (Path(folder) / f"done-{x}").touch()
         return x * x
     deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and not all((Path(folder) / f"done-{k}").exists() for k in range(1, n)):
+    while time.monotonic() < deadline and not all((Path(folder) / f"reported-{k}").exists() for k in range(1, n)):
         time.sleep(0.01)
     return 0
 
@@ -72,3 +71,7 @@ def die_once(item: tuple[str, int, int]) -> int:
     if x == bad and _first_time(Path(folder) / f"died-{x}"):
         os._exit(17)
     return x * x
+
+
+def env_of(name: str) -> str | None:
+    return os.environ.get(name)

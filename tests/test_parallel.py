@@ -56,9 +56,14 @@ def test_results_come_in_item_order_whatever_order_they_finish(runner, tmp_path)
                         on_result=lambda i, r: seen.append((i, r)))
         assert out == [0, 1, 4, 9] and seen == [(0, 0), (1, 1), (2, 4), (3, 9)]
         return
-    # item 0 finishes only after all the others have (it waits for their marks): on two workers it is last
+    # item 0 finishes only after the driver has reported all the others (it waits for their marks)
     items = [(str(tmp_path), x, 4) for x in range(4)]
-    out = run_items(_items.last_of_all, items, runner=runner, on_result=lambda i, r: seen.append((i, r)))
+
+    def report(i, r):
+        seen.append((i, r))
+        (tmp_path / f"reported-{i}").touch()
+
+    out = run_items(_items.last_of_all, items, runner=runner, on_result=report)
     assert out == [0, 1, 4, 9]
     assert sorted(seen) == [(0, 0), (1, 1), (2, 4), (3, 9)]      # every item reported once, on the driver
     assert seen[-1][0] == 0                                      # reported as they finished, not in order
@@ -179,3 +184,15 @@ def test_a_local_cluster_lives_on_loopback(local_ray):
     cluster's node and its workers must all be on 127.0.0.1 (nothing beyond loopback)."""
     assert [n["NodeManagerAddress"] for n in ray.nodes()] == ["127.0.0.1"]
     assert set(run_items(_node_ip, range(4), runner=local_ray)) == {"127.0.0.1"}
+
+
+@pytest.mark.parametrize("which", ["processes", "ray"])
+def test_workers_take_one_thread_per_library(which, request):
+    """Each worker runs one item per CPU: llvmpipe and OpenMP get one thread each, not one per core."""
+    r = request.getfixturevalue("local_ray") if which == "ray" else PROCESSES
+    assert run_items(_items.env_of, ["LP_NUM_THREADS", "OMP_NUM_THREADS"], runner=r) == ["1", "1"]
+
+
+def test_the_callers_thread_settings_win(monkeypatch):
+    monkeypatch.setenv("LP_NUM_THREADS", "3")
+    assert run_items(_items.env_of, ["LP_NUM_THREADS"], runner=PROCESSES) == ["3"]

@@ -42,8 +42,19 @@ log = logging.getLogger(__name__)
 T = TypeVar("T")
 R = TypeVar("R")
 
-#: Seconds to wait for a local Ray head to come up.
-_RAY_START_TIMEOUT_S = 60
+#: Environment of every worker process (unless the caller's environment sets the variable): a worker runs one
+#: item per CPU, so the libraries that would spread over every core — Mesa's software rasteriser (llvmpipe)
+#: drawing the simulator, OpenMP — take one thread each; onnxruntime gets its thread count from the item.
+#: Results do not change, only oversubscription goes.
+WORKER_ENV = {"LP_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+
+
+def _worker_env() -> dict[str, str]:
+    return {k: os.environ.get(k, v) for k, v in WORKER_ENV.items()}
+
+
+def _init_worker(env: dict[str, str]) -> None:
+    os.environ.update(env)
 
 
 class ItemFailedError(FastObstacleError, RuntimeError):
@@ -127,7 +138,8 @@ def _run_processes(fn, items, runner: Runner, on_result):
     ctx = multiprocessing.get_context("spawn")
     while pending:
         # A worker that dies breaks the whole pool (BrokenProcessPool): start a new one for what is left.
-        with ProcessPoolExecutor(max_workers=runner.workers, mp_context=ctx) as pool:
+        with ProcessPoolExecutor(max_workers=runner.workers, mp_context=ctx, initializer=_init_worker,
+                                 initargs=(_worker_env(),)) as pool:
             futures: dict[Future, int] = {}
 
             def submit(i: int, pool=pool, futures=futures) -> None:
@@ -200,13 +212,13 @@ def ray_session(runner: Runner):
         kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
         # Workers import fastobstacle the way this process did (a source checkout on PYTHONPATH, or the wheel).
         env_vars = {"PYTHONPATH": os.pathsep.join(p for p in [str(Path(__file__).resolve().parents[1]),
-                                                              os.environ.get("PYTHONPATH", "")] if p)}
+                                                              os.environ.get("PYTHONPATH", "")] if p), **_worker_env()}
         if local:
             env_vars[_RAY_CLUSTER_ENV] = "0"
             kwargs.update(address="local", num_cpus=runner.workers, _node_ip_address="127.0.0.1",
                           runtime_env={"env_vars": env_vars})
         else:
-            kwargs.update(address=runner.ray)
+            kwargs.update(address=runner.ray, runtime_env={"env_vars": _worker_env()})
         log.info("connecting to Ray (%s)", runner.describe())
         try:
             ray.init(**kwargs)

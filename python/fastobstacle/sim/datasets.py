@@ -35,7 +35,6 @@ import io
 import json
 import logging
 import math
-import os
 import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
@@ -156,29 +155,8 @@ def _run(fn: Callable[[Any], Any], items: Sequence[Any], *, ckpt: Checkpoint, ru
             progress(views(result))
 
     _remove_temporaries(ckpt.folder.parent)
-    if runner is None or runner.kind == "serial":
-        run_items(fn, [items[k] for k in todo], runner=runner, on_result=finished)
-    else:
-        run_items(_in_worker, [_Job(fn, items[k]) for k in todo], runner=runner, on_result=finished)
+    run_items(fn, [items[k] for k in todo], runner=runner, on_result=finished)
     return results
-
-
-@dataclass(frozen=True)
-class _Job:
-    """An item and its function, for a worker; shown as the item (in ``ItemFailedError``)."""
-
-    fn: Callable[[Any], Any]
-    item: Any
-
-    def __repr__(self) -> str:
-        return repr(self.item)
-
-
-def _in_worker(job: _Job) -> Any:
-    """``job.fn(job.item)`` in a worker that runs one item per CPU: Mesa's software rasteriser (llvmpipe) then
-    draws on one thread instead of one per core (unless ``LP_NUM_THREADS`` says otherwise); the bytes are the same."""
-    os.environ.setdefault("LP_NUM_THREADS", "1")
-    return job.fn(job.item)
 
 
 def _remove_temporaries(out: Path) -> None:
