@@ -358,3 +358,66 @@ def test_a_detect_chunk_reads_only_its_frames(drone_set):
         from fastobstacle.eval.detect import evaluate_drone_set
 
         evaluate_drone_set(drone_set, ("lidar",))
+
+
+def test_eval_detect_resumes_from_its_finished_chunks(drone_set, tmp_path, monkeypatch):
+    import fastobstacle.eval.detect as ed
+
+    whole = ed.evaluate_drone_set(drone_set, ("rgb",), chunk_frames=2)
+    ran: list[tuple[str, ...]] = []
+    real = ed.detect_chunk
+
+    def counting(chunk):
+        ran.append(chunk.names)
+        return real(chunk)
+
+    monkeypatch.setattr(ed, "detect_chunk", counting)
+
+    def stop_after_one(n):
+        raise KeyboardInterrupt   # the user's ^C after the first chunk
+
+    with pytest.raises(KeyboardInterrupt):
+        ed.evaluate_drone_set(drone_set, ("rgb",), chunk_frames=2, resume_dir=tmp_path / "r.items", on_frames=stop_after_one)
+    assert len(ran) == 1
+    ran.clear()
+    resumed = ed.evaluate_drone_set(drone_set, ("rgb",), chunk_frames=2, resume_dir=tmp_path / "r.items")
+    assert len(ran) == 2                                          # only the two chunks not kept
+    assert _untimed_detect(resumed) == _untimed_detect(whole)
+    ran.clear()
+    ed.evaluate_drone_set(drone_set, ("rgb",), chunk_frames=2, resume_dir=tmp_path / "r.items")
+    assert ran == []                                              # everything kept: nothing runs
+    with pytest.raises(InvalidInputError, match="other arguments"):
+        ed.evaluate_drone_set(drone_set, ("rgb", "inpaint"), chunk_frames=2, resume_dir=tmp_path / "r.items")
+
+
+def test_a_sweep_resumes_from_the_flights_it_kept(tmp_path, monkeypatch):
+    import fastobstacle.eval.flights as flights_mod
+
+    grid = es.Sweep.parse(["stop_distance=1.0,2.0"])
+    plan = es.plan_sweep(grid, (0, 3), source="oracle", limit=2, fps=2.0, width=160, height=120)
+    whole = es.run_sweep(plan)
+    ran: list = []
+    real = flights_mod.run_flight
+
+    def counting(spec):
+        ran.append(spec.key)
+        return real(spec)
+
+    monkeypatch.setattr(es, "run_flight", counting)
+
+    def stop_after(i, r, n=[0]):   # noqa: B006  (a counter across calls)
+        n[0] += 1
+        if n[0] == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        es.run_sweep(plan, resume_dir=tmp_path / "s.items", on_result=stop_after)
+    assert len(ran) == 3
+    ran.clear()
+    resumed = es.run_sweep(plan, resume_dir=tmp_path / "s.items")
+    assert len(ran) == 8 - 3                                   # only the flights not kept
+    drop = lambda r: {k: v for k, v in r.items() if k != "timing_s"}  # noqa: E731
+    assert json.loads(json.dumps(drop(resumed), default=str)) == json.loads(json.dumps(drop(whole), default=str))
+    other = es.plan_sweep(grid, (0, 3), source="oracle", limit=2, fps=3.0, width=160, height=120)
+    with pytest.raises(InvalidInputError, match="other arguments"):
+        es.run_sweep(other, resume_dir=tmp_path / "s.items")

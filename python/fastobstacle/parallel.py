@@ -299,6 +299,55 @@ class Checkpoint:
     def keys(self) -> Iterable[str]:
         return sorted(p.stem for p in self.folder.glob("*.json") if p.name != "run.json")
 
+    # Results that are not plain JSON (dataclasses, arrays) are kept pickled. Only load a folder this library
+    # wrote: a pickle runs code when loaded.
+    def done_object(self, key: str) -> bool:
+        return (self.folder / f"{key}.pkl").exists()
+
+    def save_object(self, key: str, value: Any) -> None:
+        import pickle
+
+        atomic_write_bytes(self.folder / f"{key}.pkl", pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL))
+
+    def load_object(self, key: str) -> Any:
+        import pickle
+
+        return pickle.loads((self.folder / f"{key}.pkl").read_bytes())
+
+
+def run_resumable(fn: Callable[[T], R], items: Sequence[T], checkpoint: Checkpoint | None, *, runner: Runner | None = None,
+                  on_result: Callable[[int, R], object] | None = None) -> list[R]:
+    """:func:`run_items`, keeping each finished result in ``checkpoint`` (pickled, key = the item's index): a
+    run started again with the same checkpoint folder loads what is there and runs only the rest. Results come
+    in item order; ``on_result`` is called for loaded results too (first, in order). Without a checkpoint it is
+    :func:`run_items`."""
+    if checkpoint is None:
+        return run_items(fn, items, runner=runner, on_result=on_result)
+    items = list(items)
+    results: list[Any] = [None] * len(items)
+    todo = []
+    for i in range(len(items)):
+        key = f"{i:06d}"
+        if checkpoint.done_object(key):
+            results[i] = checkpoint.load_object(key)
+            if on_result is not None:
+                on_result(i, results[i])
+        else:
+            todo.append(i)
+    if len(todo) < len(items):
+        log.info("%s: %d of %d items already done, running the other %d", checkpoint.folder, len(items) - len(todo),
+                 len(items), len(todo))
+
+    def finished(j: int, r: Any) -> None:
+        i = todo[j]
+        checkpoint.save_object(f"{i:06d}", r)
+        results[i] = r
+        if on_result is not None:
+            on_result(i, r)
+
+    run_items(fn, [items[i] for i in todo], runner=runner, on_result=finished)
+    return results
+
 
 def _difference(a: dict, b: dict) -> str:
     keys = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
@@ -330,4 +379,5 @@ def _suppress():
     return contextlib.suppress(OSError)
 
 
-__all__ = ["Checkpoint", "ItemFailedError", "Runner", "atomic_write_bytes", "atomic_write_text", "ray_session", "run_items"]
+__all__ = ["Checkpoint", "ItemFailedError", "Runner", "atomic_write_bytes", "atomic_write_text", "ray_session", "run_items",
+           "run_resumable"]

@@ -81,10 +81,16 @@ def cmd_detect(args: argparse.Namespace) -> int:
     n_frames = len(frame_names(args.data, max_images=args.max_images))
     ap_conf = min(AP_CONF, args.conf)   # detectors keep everything down to the AP threshold
     threads = args.threads if args.threads is not None else (2 if runner.kind == "serial" else 1)
+    report = args.json or args.out / "eval_detect.json"
+    resume = Path(str(report) + ".items")   # each finished chunk's detections: an interrupted run resumes
+    if args.restart and resume.exists():
+        import shutil
+
+        shutil.rmtree(resume)
     with tqdm(total=n_frames, desc="eval detect", unit="frame") as bar:
         results = evaluate_drone_set(args.data, args.inputs, models=dict(args.models or []), conf=args.conf,
                                      iou_threshold=args.iou, ap_conf=ap_conf, threads=threads,
-                                     max_images=args.max_images, runner=runner, on_frames=bar.update)
+                                     max_images=args.max_images, runner=runner, on_frames=bar.update, resume_dir=resume)
     first = next(iter(results.values()))
     print(f"\n{args.data}: {first['frames']} frames, {first['metrics']['n_gt']} drones; conf {args.conf}, IoU {args.iou}; "
           f"ms = median whole path (projection + densify + detector at score ≥ {ap_conf:g}), {threads} threads "
@@ -94,7 +100,6 @@ def cmd_detect(args: argparse.Namespace) -> int:
     plot = args.out / "recall_vs_distance.png"
     if not cv2.imwrite(str(plot), recall_plot(results)):
         raise OSError(f"could not write {plot}")
-    report = args.json or args.out / "eval_detect.json"
     write_report(report, results, data=str(args.data), frames=first["frames"], conf=args.conf, ap_conf=ap_conf,
                  iou=args.iou, threads=threads)
     print(f"\nwrote {plot} and {report}")
@@ -140,8 +145,10 @@ def _cmd_sweep(args: argparse.Namespace, runner, counts: dict[str, int]) -> int:
     from fastobstacle._report import write_json
     from fastobstacle.eval import sweep as es
 
-    if args.restart:
-        args.parser.error("--restart: a sweep does not resume (its --json is written when it ends)")
+    if args.restart and args.json is not None and Path(str(args.json) + ".items").exists():
+        import shutil
+
+        shutil.rmtree(Path(str(args.json) + ".items"))   # forget the flights kept by an earlier sweep
     if args.modes:
         args.parser.error("--modes: a sweep runs one mode, --source with the swept (or default) preset")
     grid = es.Sweep.parse(args.sweep)
@@ -157,7 +164,8 @@ def _cmd_sweep(args: argparse.Namespace, runner, counts: dict[str, int]) -> int:
                          fps=args.fps, width=args.size[0], height=args.size[1], threads=args.threads,
                          select_seeds=select, report_seeds=report, rule=args.rule)
     with tqdm(total=plan.n_items, desc="eval flights --sweep", unit="flight") as bar:
-        res = es.run_sweep(plan, runner=runner, on_result=lambda i, r: bar.update(1))
+        res = es.run_sweep(plan, runner=runner, on_result=lambda i, r: bar.update(1),
+                           resume_dir=None if args.json is None else Path(str(args.json) + ".items"))
     print(es.format_sweep(res))
     print(f"{res['items']} flights over {len(res['cells'])} cells × {len(seeds)} seeds, {res['timing_s']['wall']} s "
           f"on {runner.describe()}")
@@ -239,7 +247,10 @@ def add_parsers(sub: argparse._SubParsersAction, common: argparse.ArgumentParser
                      help="onnxruntime threads of the detectors in each process: per worker with --workers or --ray "
                           "(default: 2 in this process, 1 per worker)")
     edd.add_argument("--out", type=Path, default=Path("fastobstacle-eval"), help="folder for the plot and JSON (default: %(default)s)")
-    edd.add_argument("--json", type=Path, default=None, help="JSON report path (default: OUT/eval_detect.json)")
+    edd.add_argument("--json", type=Path, default=None,
+                     help="JSON report path (default: OUT/eval_detect.json); finished chunks are kept in REPORT.items/, "
+                          "so the same command run again after an interruption resumes")
+    edd.add_argument("--restart", action="store_true", help="forget the chunks of an earlier run (REPORT.items/) and start afresh")
     add_runner_args(edd)
     edd.set_defaults(func=cmd_detect)
 
@@ -267,7 +278,8 @@ def add_parsers(sub: argparse._SubParsersAction, common: argparse.ArgumentParser
     efl.add_argument("--json", type=Path, default=None,
                      help="write the results (tables and every verdict) as JSON; without --sweep it is rewritten after "
                           "every flight (\"complete\": false until the last), and a run with the same arguments and "
-                          "this --json resumes it, skipping the flights it holds")
+                          "this --json resumes it, skipping the flights it holds; a sweep keeps its finished flights "
+                          "in JSON.items/ and resumes from there")
     efl.add_argument("--restart", action="store_true",
                      help="with --json: start afresh and overwrite it instead of resuming it (a report of a run with "
                           "other arguments is otherwise refused)")

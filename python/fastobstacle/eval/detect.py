@@ -24,7 +24,7 @@ from fastobstacle._report import format_table as _format_table, write_json
 from fastobstacle.detection.metrics import evaluate, match_image
 from fastobstacle.detection.drones import INPUTS, LABELS
 from fastobstacle.io.drone_set import DroneSet, Frame, frame_names, load_drone_set, read_yolo_labels
-from fastobstacle.parallel import Runner, run_items
+from fastobstacle.parallel import Checkpoint, Runner, run_resumable
 from fastobstacle.viz.recall import recall_plot
 
 
@@ -173,14 +173,17 @@ def evaluate_drone_set(data: str | Path, inputs: Sequence[str] = INPUTS, *, mode
                        conf: float = 0.2, iou_threshold: float = 0.5, ap_conf: float = AP_CONF, threads: int | None = None,
                        max_images: int | None = None, runner: Runner | None = None,
                        on_frames: Callable[[int], object] | None = None, chunk_frames: int = CHUNK_FRAMES,
-                       bins: Sequence[float] = DISTANCE_BINS) -> dict[str, dict[str, Any]]:
+                       bins: Sequence[float] = DISTANCE_BINS, resume_dir: str | Path | None = None) -> dict[str, dict[str, Any]]:
     """:func:`evaluate_inputs` of a ``fastobstacle sim drones`` folder, its frames split in chunks of
     ``chunk_frames`` (:func:`detect_chunk`) run where ``runner`` says; the detections are pooled here in frame
     order and scored exactly as :func:`evaluate_inputs` does, so everything but the timings is the same whatever
     the runner. The finders keep detections down to ``ap_conf`` (for AP). ``threads``: onnxruntime threads per
     process (default 2 in this process, 1 per worker). ``on_frames(n)`` runs here as each chunk of ``n`` frames
-    finishes. On a Ray cluster ``data`` must be at the same path on every node (the workers read it). (No
-    resume: a run starts from the first frame.)"""
+    finishes. On a Ray cluster ``data`` must be at the same path on every node (the workers read it).
+
+    ``resume_dir``: each finished chunk's detections are kept there (:func:`fastobstacle.parallel.run_resumable`);
+    a run started again with the same folder and arguments runs only the chunks not yet there and gives the same
+    result (the CLI keeps it beside the JSON report: ``REPORT.items/``); other arguments are refused."""
     _check_ap_conf(conf, ap_conf)
     check_int(chunk_frames, "chunk_frames", min=1)
     if threads is None:
@@ -193,8 +196,12 @@ def evaluate_drone_set(data: str | Path, inputs: Sequence[str] = INPUTS, *, mode
     names = frame_names(data, max_images=max_images)
     spec = DetectSpec(str(data), inputs, tuple(sorted((k, str(v)) for k, v in (models or {}).items())), ap_conf, threads)
     chunks = [DetectChunk(spec, tuple(names[i:i + chunk_frames])) for i in range(0, len(names), chunk_frames)]
-    done = run_items(detect_chunk, chunks, runner=runner,
-                     on_result=(lambda i, r: on_frames(len(r))) if on_frames is not None else None)
+    ckpt = None
+    if resume_dir is not None:
+        ckpt = Checkpoint(resume_dir, {"data": str(Path(data).resolve()), "inputs": list(inputs), "models": list(spec.models),
+                                       "ap_conf": ap_conf, "frames": names, "chunk_frames": chunk_frames})
+    done = run_resumable(detect_chunk, chunks, ckpt, runner=runner,
+                         on_result=(lambda i, r: on_frames(len(r))) if on_frames is not None else None)
     frames = [f for part in done for f in part]
     gts = [f["boxes"] for f in frames]
     distances = [f["distance"] for f in frames]

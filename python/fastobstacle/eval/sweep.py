@@ -20,6 +20,7 @@ import re
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -30,7 +31,7 @@ from fastobstacle._validate import check_int, check_number
 from fastobstacle.eval.flights import (COUNTS, OVERRIDABLE, RULES, SOURCES, FlightSpec, confusion, default_threads, flight_config,
                                        flight_plan, run_flight)
 from fastobstacle.obstacles.config import PRESETS
-from fastobstacle.parallel import Runner, run_items
+from fastobstacle.parallel import Checkpoint, Runner, run_resumable
 
 #: The depth source of a sweep's mode unless told otherwise (the flying default's perception, model+motion-path).
 DEFAULT_SOURCE = "model+motion"
@@ -243,12 +244,13 @@ def plan_sweep(grid: Sweep, seeds: Sequence[int], *, source: str = DEFAULT_SOURC
 
 
 def run_sweep(plan: SweepPlan, *, runner: Runner | None = None,
-              on_result: Callable[[int, dict], object] | None = None) -> dict:
+              on_result: Callable[[int, dict], object] | None = None, resume_dir: str | Path | None = None) -> dict:
     """Runs every (cell, seed, flight) of ``plan`` as one item on ``runner``, all at once; returns per cell the
     correct / FP / FN counts per seed, their mean, min, max and std on the selection and on the report seeds,
     the best cell (:func:`summarize`) and every verdict. Everything but ``timing_s`` is the same whatever the
-    runner. ``on_result(index, flight_result)`` runs here as each flight finishes. (No resume: a sweep's JSON is
-    written when it ends.)"""
+    runner. ``on_result(index, flight_result)`` runs here as each flight finishes. ``resume_dir``: each finished
+    flight is kept there (:func:`fastobstacle.parallel.run_resumable`; the CLI keeps it beside the JSON as
+    ``REPORT.items/``), so a sweep started again with the same plan runs only the flights not yet there."""
     threads = plan.threads if plan.threads is not None else default_threads(runner)
     cells = plan.grid.cells()
     specs, where = [], []
@@ -260,7 +262,12 @@ def run_sweep(plan: SweepPlan, *, runner: Runner | None = None,
                                         float(cell["stop_distance"]), threads, _overrides(cell), plan.rule))
                 where.append((k, seed))
     t0 = time.perf_counter()
-    results = run_items(run_flight, specs, runner=runner, on_result=on_result)
+    ckpt = None
+    if resume_dir is not None:
+        ckpt = Checkpoint(resume_dir, {"cells": cells, "seeds": list(plan.seeds), "plans": {str(k): v for k, v in plan.plans.items()},
+                                       "source": plan.source, "fps": plan.fps, "camera": [plan.width, plan.height],
+                                       "rule": plan.rule})
+    results = run_resumable(run_flight, specs, ckpt, runner=runner, on_result=on_result)
     wall = time.perf_counter() - t0
     verdicts: dict[tuple[int, int], list] = {(k, s): [] for k in range(len(cells)) for s in plan.seeds}
     for (k, seed), r in zip(where, results):
