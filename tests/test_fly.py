@@ -246,6 +246,8 @@ def test_video_loss_hovers_within_the_video_timeout():
         t_fault = time.monotonic()
         f.fake.set_faults(video_frozen=True)
         assert wait_until(lambda: f.pipe.state == "video_lost", 3.0)
+        # the state changes first and the hover goes out on the next control pass: wait for it to arrive
+        assert wait_until(lambda: f.first_received(t_fault, "rc 0 0 0 0") is not None, 2.0)
         t_hover = f.first_received(t_fault, "rc 0 0 0 0")
         assert t_hover is not None
         # Bound: the timeout, plus the last frame's age (1/fps), plus one control period.
@@ -270,6 +272,8 @@ def test_a_model_exception_hovers_within_the_video_timeout():
         t_fault = time.monotonic()
         broken.set()
         assert wait_until(lambda: f.pipe.state == "video_lost", 3.0)
+        # the state changes first and the hover goes out on the next control pass: wait for it to arrive
+        assert wait_until(lambda: f.first_received(t_fault, "rc 0 0 0 0") is not None, 2.0)
         t_hover = f.first_received(t_fault, "rc 0 0 0 0")
         assert t_hover is not None and t_hover - t_fault <= 0.6 + 1 / 30 + 1 / 20 + SLACK_S
     assert f.pipe.stats.perception_errors > 0
@@ -338,6 +342,8 @@ def test_delayed_replies_do_not_delay_the_safe_state():
         t_fault = time.monotonic()
         f.fake.set_faults(video_frozen=True)
         assert wait_until(lambda: f.pipe.state == "video_lost", 3.0)
+        # the state changes first and the hover goes out on the next control pass: wait for it to arrive
+        assert wait_until(lambda: f.first_received(t_fault, "rc 0 0 0 0") is not None, 2.0)
         t_hover = f.first_received(t_fault, "rc 0 0 0 0")
         assert t_hover is not None and t_hover - t_fault <= 0.6 + 1 / 30 + 1 / 20 + SLACK_S
         assert wait_until(lambda: f.link.health().command_timeouts >= 1, 3.0)
