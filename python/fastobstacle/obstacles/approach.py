@@ -48,8 +48,8 @@ import numpy as np
 
 from fastobstacle._core import InvalidInputError
 from fastobstacle._validate import as_int, check_instance, check_number
-from fastobstacle.geometry.camera import TELLO_HFOV_DEG, Pinhole
-from fastobstacle.obstacles.parallax import _gray, _to_working
+from fastobstacle.geometry.camera import Pinhole
+from fastobstacle.obstacles.parallax import _gray, intake
 
 log = logging.getLogger(__name__)
 log.addHandler(logging.NullHandler())
@@ -349,17 +349,7 @@ class ApproachCue:
         """Judge ``frame`` (uint8 RGB or grey), captured at ``t`` (seconds, monotonic; now by default) while the
         drone flew forward at ``speed_mps``."""
         v = abs(check_number(speed_mps, "speed_mps"))
-        now = time.monotonic() if t is None else check_number(t, "t")
-        gray = _gray(frame, "frame")
-        if self._frames and gray.shape != self._input_shape:
-            log.info("approach: frame size changed %s -> %s, history cleared", self._input_shape, gray.shape)
-            self._frames.clear()
-        self._input_shape = gray.shape
-        if self._frames and now <= self._frames[-1][0]:
-            raise InvalidInputError(f"t: must increase from frame to frame, got {now} after {self._frames[-1][0]}")
-        if self.camera is None or self.camera.shape != gray.shape:
-            self.camera = Pinhole.from_fov(TELLO_HFOV_DEG, gray.shape[1], gray.shape[0])
-        gray, camera, scale = _to_working(gray, self.camera, self.config.working_width)
+        now, gray, camera, scale = intake(self, frame, t, "approach")
         self._frames.append((now, gray, v))
         while now - self._frames[0][0] > self.history_s:
             self._frames.popleft()

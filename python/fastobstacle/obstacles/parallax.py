@@ -303,6 +303,26 @@ def _to_working(gray: np.ndarray, camera: Pinhole, width: int) -> tuple[np.ndarr
     return small, cam, s
 
 
+def intake(cue, frame: np.ndarray, t: float | None, name: str) -> tuple[float, np.ndarray, Pinhole, float]:
+    """What every stream cue (``MotionParallax``, ``ApproachCue``) does with a new frame first: the capture time
+    (now by default; it must increase), the grey frame, the history cleared when the frame size changes, the
+    camera (the Tello's at the frames' size unless one was given for it) and the frame and camera at the working
+    width with the scale between them. ``cue`` has ``_frames`` (newest last, time first), ``_input_shape``,
+    ``camera`` and ``config.working_width``."""
+    now = time.monotonic() if t is None else check_number(t, "t")
+    gray = _gray(frame, "frame")
+    if cue._frames and gray.shape != cue._input_shape:
+        log.info("%s: frame size changed %s -> %s, history cleared", name, cue._input_shape, gray.shape)
+        cue._frames.clear()
+    cue._input_shape = gray.shape
+    if cue._frames and now <= cue._frames[-1][0]:
+        raise InvalidInputError(f"t: must increase from frame to frame, got {now} after {cue._frames[-1][0]}")
+    if cue.camera is None or cue.camera.shape != gray.shape:
+        cue.camera = Pinhole.from_fov(TELLO_HFOV_DEG, gray.shape[1], gray.shape[0])
+    small, camera, scale = _to_working(gray, cue.camera, cue.config.working_width)
+    return now, small, camera, scale
+
+
 def _in_input_pixels(r: ParallaxResult, scale: float) -> ParallaxResult:
     if scale == 1.0 or len(r.pixels) == 0:
         return r
@@ -344,17 +364,7 @@ class MotionParallax:
         """Judge ``frame`` (uint8 RGB or grey), captured at ``t`` (seconds, monotonic; now by default) while
         the drone flew forward at ``speed_mps`` (negative: backward)."""
         v = check_number(speed_mps, "speed_mps")
-        now = time.monotonic() if t is None else check_number(t, "t")
-        gray = _gray(frame, "frame")
-        if self._frames and gray.shape != self._input_shape:
-            log.info("parallax: frame size changed %s -> %s, history cleared", self._input_shape, gray.shape)
-            self._frames.clear()
-        self._input_shape = gray.shape
-        if self._frames and now <= self._frames[-1][0]:
-            raise InvalidInputError(f"t: must increase from frame to frame, got {now} after {self._frames[-1][0]}")
-        if self.camera is None or self.camera.shape != gray.shape:
-            self.camera = Pinhole.from_fov(TELLO_HFOV_DEG, gray.shape[1], gray.shape[0])
-        gray, camera, scale = _to_working(gray, self.camera, self.config.working_width)
+        now, gray, camera, scale = intake(self, frame, t, "parallax")
         # Trapezoidal travel since the previous frame (the state's speed and the video are not in lockstep).
         travel = 0.0 if not self._frames else self._frames[-1][2] + 0.5 * (v + self._speed) * (now - self._frames[-1][0])
         self._speed = v
