@@ -22,6 +22,7 @@ Ray is the ``ray`` extra and is imported only when a runner asks for it.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import os
@@ -190,7 +191,6 @@ def ray_session(runner: Runner):
     """A context manager: connects to (or starts) the runner's Ray cluster and shuts the connection down after.
     Nested uses share the outer connection. A local cluster lives on 127.0.0.1 only: its node, raylet and
     workers register and listen there (Ray would otherwise take the address of the machine's network interface)."""
-    import contextlib
 
     @contextlib.contextmanager
     def session():
@@ -316,11 +316,12 @@ class Checkpoint:
 
 
 def run_resumable(fn: Callable[[T], R], items: Sequence[T], checkpoint: Checkpoint | None, *, runner: Runner | None = None,
-                  on_result: Callable[[int, R], object] | None = None) -> list[R]:
-    """:func:`run_items`, keeping each finished result in ``checkpoint`` (pickled, key = the item's index): a
-    run started again with the same checkpoint folder loads what is there and runs only the rest. Results come
-    in item order; ``on_result`` is called for loaded results too (first, in order). Without a checkpoint it is
-    :func:`run_items`."""
+                  on_result: Callable[[int, R], object] | None = None, as_json: bool = False) -> list[R]:
+    """:func:`run_items`, keeping each finished result in ``checkpoint`` (key = the item's index; pickled, or with
+    ``as_json`` a JSON record — then every result is returned as its JSON values, so a fresh one and one read
+    back are alike): a run started again with the same checkpoint folder loads what is there and runs only the
+    rest. Results come in item order; ``on_result`` is called for loaded results too (first, in order). Without
+    a checkpoint it is :func:`run_items`."""
     if checkpoint is None:
         return run_items(fn, items, runner=runner, on_result=on_result)
     items = list(items)
@@ -328,8 +329,8 @@ def run_resumable(fn: Callable[[T], R], items: Sequence[T], checkpoint: Checkpoi
     todo = []
     for i in range(len(items)):
         key = f"{i:06d}"
-        if checkpoint.done_object(key):
-            results[i] = checkpoint.load_object(key)
+        if checkpoint.done(key) if as_json else checkpoint.done_object(key):
+            results[i] = checkpoint.load(key) if as_json else checkpoint.load_object(key)
             if on_result is not None:
                 on_result(i, results[i])
         else:
@@ -340,7 +341,11 @@ def run_resumable(fn: Callable[[T], R], items: Sequence[T], checkpoint: Checkpoi
 
     def finished(j: int, r: Any) -> None:
         i = todo[j]
-        checkpoint.save_object(f"{i:06d}", r)
+        if as_json:
+            r = json.loads(json.dumps(r))
+            checkpoint.save(f"{i:06d}", r)   # after the item's own files: a record means the item is complete
+        else:
+            checkpoint.save_object(f"{i:06d}", r)
         results[i] = r
         if on_result is not None:
             on_result(i, r)
@@ -368,15 +373,9 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
             f.write(data)
         os.replace(tmp, path)
     except BaseException:
-        with _suppress():
+        with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
-
-
-def _suppress():
-    import contextlib
-
-    return contextlib.suppress(OSError)
 
 
 __all__ = ["Checkpoint", "ItemFailedError", "Runner", "atomic_write_bytes", "atomic_write_text", "ray_session", "run_items",

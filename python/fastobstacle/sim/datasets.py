@@ -46,7 +46,7 @@ import numpy as np
 
 from fastobstacle._core import InvalidInputError
 from fastobstacle.geometry.projection import project_points
-from fastobstacle.parallel import Checkpoint, Runner, atomic_write_bytes, atomic_write_text, run_items
+from fastobstacle.parallel import Checkpoint, Runner, atomic_write_bytes, atomic_write_text, run_resumable
 from fastobstacle.sim.generate import as_rng, footprint_discs, mover, random_free_pose, random_lights, random_obstacles, random_room, random_scene
 from fastobstacle.geometry.transforms import transform_points
 from fastobstacle.sim.geometry import CameraConfig
@@ -131,32 +131,11 @@ def _checkpoint(out: Path, arguments: dict) -> Checkpoint:
 def _run(fn: Callable[[Any], Any], items: Sequence[Any], *, ckpt: Checkpoint, runner: Runner | None,
          progress: Progress, views: Callable[[Any], int]) -> list:
     """``fn`` over the ``items`` not yet recorded in ``ckpt`` (run where ``runner`` says), each recorded there
-    as it finishes; the results of all items in item order (recorded ones read back). ``views(result)``: how
-    many views an item wrote, for ``progress``."""
-    results: list = [None] * len(items)
-    todo = []
-    for k in range(len(items)):
-        if ckpt.done(f"{k:06d}"):
-            results[k] = ckpt.load(f"{k:06d}")
-            if progress:
-                progress(views(results[k]))
-        else:
-            todo.append(k)
-    if len(todo) < len(items):
-        log.info("%s: %d of %d items already written, resuming with the other %d", ckpt.folder.parent, len(items) - len(todo),
-                 len(items), len(todo))
-
-    def finished(j: int, result: Any) -> None:
-        k = todo[j]
-        result = json.loads(json.dumps(result))   # the same values as a result read back from the checkpoint
-        ckpt.save(f"{k:06d}", result)             # after the item's files: a record means the item is complete
-        results[k] = result
-        if progress:
-            progress(views(result))
-
+    as it finishes (:func:`fastobstacle.parallel.run_resumable`); the results of all items in item order
+    (recorded ones read back). ``views(result)``: how many views an item wrote, for ``progress``."""
     _remove_temporaries(ckpt.folder.parent)
-    run_items(fn, [items[k] for k in todo], runner=runner, on_result=finished)
-    return results
+    return run_resumable(fn, items, ckpt, runner=runner, as_json=True,
+                         on_result=(lambda _, r: progress(views(r))) if progress else None)
 
 
 def _remove_temporaries(out: Path) -> None:
