@@ -119,7 +119,7 @@ def test_runner_kinds_and_descriptions():
     assert SERIAL.kind == "serial" and PROCESSES.kind == "processes" and RAY.kind == "ray"
     assert "2 worker processes" == PROCESSES.describe()
     assert "local Ray cluster (2 CPUs)" in RAY.describe()
-    assert "10.0.0.5:6379" in Runner(workers=None, ray="10.0.0.5:6379").describe()
+    assert "ray-head:6379" in Runner(workers=None, ray="ray-head:6379").describe()   # a name only: nothing connects
 
 
 def test_without_ray_the_message_names_the_extra(monkeypatch):

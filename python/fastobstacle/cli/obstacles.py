@@ -75,15 +75,13 @@ def cmd_see(args: argparse.Namespace) -> int:
     detector = MonocularObstacleDetector(model, obstacle_config(args.preset, stop_distance=args.stop_distance))
     parallax = None
     if args.speed is not None:
-        from fastobstacle.geometry.camera import Pinhole
         from fastobstacle.obstacles.parallax import MotionParallax, ParallaxConfig
 
-        # the cue's pixel thresholds hold at 320 x 240: frames are resized to it, the pinhole with them
-        parallax = MotionParallax(ParallaxConfig(stop_distance=args.stop_distance), camera=Pinhole.from_fov(args.hfov, 320, 240))
+        parallax = MotionParallax(ParallaxConfig(stop_distance=args.stop_distance))
     frames = iter_rgb_frames(args.sources, fps=args.fps, max_frames=args.max_frames)
     records = see_rgb_frames(tqdm(frames, desc="RGB → depth → Algorithm 1", unit="frame"), args.out, detector,
                              parallax=parallax, speed_mps=args.speed, video_fps=None if args.no_video else args.fps,
-                             images_every=args.every, show=_live_window() if args.show else None)
+                             images_every=args.every, show=_live_window() if args.show else None, hfov_deg=args.hfov)
     rows = [[r["frame"], f"{r['t']:.2f}", "OBSTACLE" if r["obstacle"] else "clear", f"{r['algorithm1']['roi_fraction']:.2f}",
              "-" if r["motion_cue"] is None else ("obstacle" if r["motion_cue"]["obstacle"] else "clear"),
              f"{r['timings_ms']['total'] + r['timings_ms']['motion_cue']:.1f}"] for r in records]

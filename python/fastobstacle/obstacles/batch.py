@@ -46,12 +46,12 @@ def detect_depth_frames(frames: Iterable[tuple[str, np.ndarray]], out: str | Pat
 
 
 def see_rgb_frames(frames: Iterable, out: str | Path, detector, *, parallax=None, speed_mps: float | None = None,
-                   video_fps: float | None = None, images_every: int = 1, show=None) -> list[dict]:
+                   video_fps: float | None = None, images_every: int = 1, show=None, hfov_deg: float = 82.6) -> list[dict]:
     """RGB → depth → Algorithm 1 (``detector``: a
     :class:`~fastobstacle.obstacles.monocular.MonocularObstacleDetector`) over a user's frames (objects with
     ``name``, ``t`` and ``rgb``, e.g. :func:`fastobstacle.io.frames.iter_rgb_frames`), optionally fused with the
     motion cue (``parallax``: a :class:`~fastobstacle.obstacles.parallax.MotionParallax`, fed the constant
-    forward speed ``speed_mps`` and each frame's time; it runs on the frame resized to its camera's size).
+    forward speed ``speed_mps`` and each frame's time, with a pinhole of ``hfov_deg`` at each frame's size).
 
     Writes into ``out``: ``summary.jsonl`` (per frame: name, source, time, the decision, Algorithm 1's record,
     the motion cue's verdict, per-stage milliseconds), every ``images_every``-th picture as ``<name>.png`` (0:
@@ -60,6 +60,7 @@ def see_rgb_frames(frames: Iterable, out: str | Path, detector, *, parallax=None
     import time as _time
 
     from fastobstacle._drawing import caption_strip
+    from fastobstacle.geometry.camera import Pinhole
     from fastobstacle._validate import check_int, check_number
 
     check_int(images_every, "images_every", min=0)
@@ -86,10 +87,11 @@ def see_rgb_frames(frames: Iterable, out: str | Path, detector, *, parallax=None
                     if last_t is not None and frame.t <= last_t:
                         parallax.reset()   # time went back: a new sequence (the next video, a folder after a video)
                     last_t = float(frame.t)
-                    h, w = parallax.camera.shape if parallax.camera is not None else (240, 320)
-                    small = frame.rgb if frame.rgb.shape[:2] == (h, w) else cv2.resize(frame.rgb, (w, h), interpolation=cv2.INTER_AREA)
+                    if parallax.camera is None or parallax.camera.shape != frame.rgb.shape[:2]:
+                        # the lens at this frame's own size; the cue shrinks the frame to its working width itself
+                        parallax.camera = Pinhole.from_fov(hfov_deg, frame.rgb.shape[1], frame.rgb.shape[0])
                     a = _time.perf_counter()
-                    motion = parallax.update(small, speed_mps=float(speed_mps), t=float(frame.t))  # type: ignore[arg-type]
+                    motion = parallax.update(frame.rgb, speed_mps=float(speed_mps), t=float(frame.t))  # type: ignore[arg-type]
                     t_motion = (_time.perf_counter() - a) * 1e3
                 obstacle = bool(r.obstacle or (motion is not None and motion.obstacle))
                 pic = r.plot(frame.rgb)
